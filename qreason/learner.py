@@ -30,7 +30,7 @@ from qreason.acceleration import AccelerationField
 from qreason.episode import EpisodeTrace, ExecutionSettings, PlanRecord, run_planned_episode
 from qreason.errors import InputError
 from qreason.executor import Chain, ControlTranslation, Executor
-from qreason.model import QualitativeModel
+from qreason.model import QualitativeModel, model_changes
 from qreason.planner import Planner, situation_facts
 from qreason.regions import Induction, TreeOptions, induce_full, make_settings
 from qreason.samples import Samples, random_schedule, samples_from_positions
@@ -136,23 +136,6 @@ class _CachedPlans:
         self._answers.clear()
 
 
-def _model_key(model: QualitativeModel) -> list[tuple[Any, ...]]:
-    return [(tuple(sorted(r.conditions)), r.constraints) for r in model.regions]
-
-
-def _same_model(a: QualitativeModel, b: QualitativeModel, tol: float) -> bool:
-    """Same regions and constraints, every boundary within ``tol``."""
-    if _model_key(a) != _model_key(b):
-        return False
-    for ra, rb in zip(a.regions, b.regions, strict=True):
-        for name, (lo_a, hi_a) in ra.conditions.items():
-            lo_b, hi_b = rb.conditions[name]
-            for x, y in ((lo_a, lo_b), (hi_a, hi_b)):
-                if (x is None) != (y is None) or (x is not None and abs(x - y) > tol):
-                    return False
-    return True
-
-
 class Learner:
     """The qualitative learner of one task (see the module docstring).
 
@@ -181,10 +164,14 @@ class Learner:
         self._circular: set[str] = set()
         self._plant = task.make_plant()
         self.switches: list[SwitchingLandmark] = []
-        self.remembered: int | None = None  # the trace of the plan that worked
+        self.remembered: EpisodeTrace | None = None  # the episode of the plan that worked
         self._trial_u = 0.0
         self._preferred: list[str] | None = None
         self._preferred_key: tuple | None = None
+        self.experiment_episodes = self.settings.experimentation
+        self.model_check: float | None = None  # a transferred model stands while this share of labels agree
+        self.transferred_from: dict[str, Any] | None = None  # where a transferred start came from
+        self.prior_traces: list[EpisodeTrace] = []  # a source run's episodes: evidence of transitions only
 
     # -- checkpoints ---------------------------------------------------------------------------
     _TRANSIENT = ("task", "_planner", "_planner_key", "_plant", "_cache", "_cached_pairs")
@@ -202,6 +189,8 @@ class Learner:
         """A learner continuing from :meth:`state` on ``task``."""
         learner = cls(task, state["settings"])
         learner.__dict__.update(state)
+        if isinstance(learner.remembered, int):  # checkpoints before 0.2 kept an episode index
+            learner.remembered = learner.traces[learner.remembered]
         return learner
 
     @property
@@ -219,7 +208,7 @@ class Learner:
         """Run the next episode (experimentation or planned) and learn from it."""
         start = time.perf_counter()
         used_preferred = False
-        if self.episode < self.settings.experimentation:
+        if self.episode < self.experiment_episodes:
             trace = self._experiment()
         else:
             preferred = self.preferred_plan()
@@ -233,7 +222,7 @@ class Learner:
         self._feedback(trace)
         if trace.kind == "planned":
             self._learn_switch(trace, used_preferred)
-        if self.episode >= self.settings.experimentation:
+        if self.episode >= self.experiment_episodes:
             self.refine()
         summary = EpisodeSummary(
             episode=self.episode,
@@ -319,28 +308,42 @@ class Learner:
         if self.induction is None or self.induction.settings != settings:
             self.samples = self._samples_of(self.traces, 0)
             self.induction = induce_full(self.samples, settings, self.rng)
+            transferred = self.model_check is not None and self.model is not None
+            if transferred and self.induction.agreement(self.model) >= self.model_check:  # type: ignore[operator]
+                self.induction = self.induction.with_model(self.model)  # the evidence agrees: keep it
         else:
             done = int(self.samples["episode"].max()) + 1 if self.samples is not None else 0
             if done < len(self.traces):
                 more = self._samples_of(self.traces[done:], done)
-                self.induction = self.induction.extend(more, self.rng, agreement=self.settings.refit_agreement)
+                if self.model_check is None:
+                    self.induction = self.induction.extend(more, self.rng, agreement=self.settings.refit_agreement)
+                else:  # a transferred model: checked against all of the new plant's labels so far
+                    self.induction = self.induction.extend(more, self.rng, agreement=0.0)
+                    if not self.induction.agreement(self.induction.model) >= self.model_check:
+                        self.induction = self.induction.relearned(self.rng)
                 self.samples = self.induction.samples
         induced = self.induction.model
-        if self.model is None or not _same_model(self.model, induced, self.settings.boundary_tolerance):
+        if self.model is None or model_changes(self.model, induced, self.settings.boundary_tolerance):
             self.model = induced
         space = self._space_for(self.model)
         if space != self.space:
             self.space = space
             self.transitions = TransitionTable(failed=dict(self.transitions.failed))
             self._abstracted = 0
+        self._abstract_evidence()
+        self._fit_fields()
+
+    def _abstract_evidence(self) -> None:
+        """Abstract the episodes not yet abstracted (a source run's first) into observed transitions."""
         assert self.space is not None
+        domain = self.task.domain
         controls = list(domain.controls)
-        for trace in self.traces[self._abstracted :]:
+        evidence = self.prior_traces + self.traces
+        for trace in evidence[self._abstracted :]:
             self.transitions.add_steps(
                 abstract_trace(self.space, trace.observations, domain.dt_s, trace.controls, controls)
             )
-        self._abstracted = len(self.traces)
-        self._fit_fields()
+        self._abstracted = len(evidence)
 
     def _space_for(self, model: QualitativeModel) -> StateSpace:
         """The state space of ``model`` with the discovered switching landmarks added."""
@@ -354,11 +357,11 @@ class Learner:
         """The plan that worked, re-expressed over the current state space (``None``: none yet)."""
         if self.remembered is None or self.space is None:
             return None
-        key = (self.remembered, self.space)
-        if self._preferred_key != key:
-            path = executed_path(self.space, self.task.domain, self.traces[self.remembered])
+        known = self._preferred_key
+        if known is None or known[0] is not self.remembered or known[1] != self.space:
+            path = executed_path(self.space, self.task.domain, self.remembered)
             self._preferred = path[0] if path is not None else None
-            self._preferred_key = key
+            self._preferred_key = (self.remembered, self.space)
         return self._preferred
 
     def _learn_switch(self, trace: EpisodeTrace, used_preferred: bool) -> None:
@@ -372,7 +375,7 @@ class Learner:
                 sw.tuner.record(self._trial_u, passed)
                 log.info("switch %s at u=%.3f: %s", sw.variable, self._trial_u, "passed" if passed else "failed")
             if passed and not sw.tuner.converged:  # tuned: the plan that worked stays the one remembered
-                self.remembered = len(self.traces) - 1
+                self.remembered = trace
             return
         if not (self.settings.discover_landmarks and reached and self.space is not None):
             return
@@ -382,7 +385,7 @@ class Learner:
             found = self._turned_short(record)
             if found is not None:
                 self.switches.append(found)
-                self.remembered = len(self.traces) - 1
+                self.remembered = trace
                 log.info("discovered a switching landmark on %s: %s", found.variable, found.reason())
                 return
 

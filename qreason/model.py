@@ -35,7 +35,7 @@ from typing import Any
 from qreason.errors import InputError
 from qreason.io import atomic_write_json
 
-__all__ = ["Constraint", "Region", "VariableInfo", "QualitativeModel"]
+__all__ = ["Constraint", "Region", "VariableInfo", "QualitativeModel", "model_changes"]
 
 _CONSTRAINT_RE = re.compile(r"^\s*([A-Za-z_][\w]*)\s*=\s*Q\s*([+-])\s*\(\s*([A-Za-z_][\w]*)\s*\)\s*$")
 
@@ -255,3 +255,50 @@ class QualitativeModel:
                 hi = "none" if high is None else f"{high:.6f}"
                 facts.append(f'condition({r},"{name}","{lo}","{hi}").')
         return "\n".join(sorted(facts)) + "\n"
+
+
+def _bound_shift(a: float | None, b: float | None, period: float | None) -> float:
+    """How far a region bound moved (``inf`` when one side is open and the other not)."""
+    if a is None or b is None:
+        return 0.0 if a is None and b is None else math.inf
+    d = abs(a - b)
+    return min(d, period - d % period) if period else d
+
+
+def model_changes(old: QualitativeModel, new: QualitativeModel, tolerance: float) -> list[str]:
+    """What differs between two models, one sentence each; empty when they are the same.
+
+    Two models are the same when their regions carry the same constraints under conditions on the
+    same variables, and every region bound moved by at most ``tolerance`` (in the variable's units;
+    circular variables measured the short way round). Regions are matched by their constraints
+    and conditioned variables, so their order does not matter.
+
+    :param old: the reference model (e.g. the one transferred).
+    :param new: the model to compare (e.g. the one induced on a changed plant).
+    :param tolerance: the largest bound shift still counted as unchanged.
+    """
+
+    def key(region: Region) -> tuple[Any, ...]:
+        return (tuple(sorted(region.conditions)), region.constraints)
+
+    changes: list[str] = []
+    if sorted(old.relevant) != sorted(new.relevant):
+        changes.append(f"conditional variables that matter: {old.relevant} -> {new.relevant}")
+    unmatched = list(new.regions)
+    for region in old.regions:
+        match = next((r for r in unmatched if key(r) == key(region)), None)
+        cons = ", ".join(str(c) for c in region.constraints) or "no constraint"
+        if match is None:
+            changes.append(f"region gone: if {old.condition_text(region)}: {cons}")
+            continue
+        unmatched.remove(match)
+        for name, (lo, hi) in sorted(region.conditions.items()):
+            info = old.variables.get(name, VariableInfo())
+            lo2, hi2 = match.conditions[name]
+            shift = max(_bound_shift(lo, lo2, info.period), _bound_shift(hi, hi2, info.period))
+            if shift > tolerance:
+                changes.append(f"region with {cons}: {old.condition_text(region)} -> {new.condition_text(match)}")
+    for region in unmatched:
+        cons = ", ".join(str(c) for c in region.constraints) or "no constraint"
+        changes.append(f"new region: if {new.condition_text(region)}: {cons}")
+    return changes

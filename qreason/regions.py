@@ -158,18 +158,42 @@ class Induction:
     def _agrees(self, more: Samples, labels: np.ndarray, classes: list[tuple[Constraint, ...]],
                 share: float) -> bool:
         """Whether at least ``share`` of the labelled new samples carry the model's constraints there."""
-        names = list(self.settings.c)
-        hits = total = 0
-        for i in np.flatnonzero(labels >= 0):
-            values = {}
-            for n in names:
-                v = float(more[n][i])
-                period = self.settings.circular.get(n)
-                values[n] = float(wrap(v, period)) if period is not None else v
-            region = self.model.region_of(values)
-            total += 1
-            hits += region is not None and region.constraints == classes[labels[i]]
+        hits, total = _agreement(self.model, more, labels, classes, self.settings)
         return total > 0 and hits >= share * total
+
+    def agreement(self, model: QualitativeModel) -> float:
+        """The share of the labelled samples whose constraints ``model`` gives at their place.
+
+        A check of a model against evidence it was not learned from (e.g. a transferred model
+        against a changed plant's samples); ``nan`` when no sample is labelled.
+        """
+        hits, total = _agreement(model, self.samples, self.labels, self.classes, self.settings)
+        return hits / total if total else math.nan
+
+    def relearned(self, rng: np.random.Generator | None = None) -> Induction:
+        """The regions learned again from every label (the samples' labels unchanged)."""
+        return _from_labels(self.samples, self.settings, self.derivatives, self.labels, self.classes, rng)
+
+    def with_model(self, model: QualitativeModel) -> Induction:
+        """The same samples and labels, standing by ``model`` (kept when the labels agree with it)."""
+        return Induction(model, self.samples, self.labels, self.classes, self.derivatives, self.settings)
+
+
+def _agreement(model: QualitativeModel, samples: Samples, labels: np.ndarray,
+               classes: list[tuple[Constraint, ...]], settings: InductionSettings) -> tuple[int, int]:
+    """``(agreeing, labelled)``: labelled samples, and those whose class is ``model``'s at their place."""
+    names = list(settings.c)
+    hits = total = 0
+    for i in np.flatnonzero(labels >= 0):
+        values = {}
+        for n in names:
+            v = float(samples[n][i])
+            period = settings.circular.get(n)
+            values[n] = float(wrap(v, period)) if period is not None else v
+        region = model.region_of(values)
+        total += 1
+        hits += region is not None and region.constraints == classes[labels[i]]
+    return hits, total
 
 
 def label_names(classes: Sequence[tuple[Constraint, ...]]) -> list[str]:

@@ -11,6 +11,8 @@ At the end (and at every checkpoint, cheaply) the folder holds:
 * ``plans.jsonl``: one line per plan chosen, with its episode and how it ended;
 * ``trajectories.npz``: per episode the controls ``(E, T, m)`` applied and the observations
   ``(E, T + 1, k)``, so any result can be re-checked by replaying the controls;
+* ``transfer.json`` (a run started with ``--init-from``): what the transfer kept and changed,
+  see :func:`qreason.transfer.transfer_report`;
 * ``learning_curve.png`` and ``episode_last.png`` (a strip of the final episode, when the task
   can draw itself).
 """
@@ -42,11 +44,15 @@ def save_checkpoint(learner: Learner, out: str | os.PathLike[str], meta: dict[st
     return path
 
 
-def load_checkpoint(folder: str | os.PathLike[str]) -> tuple[dict[str, Any], dict[str, Any]]:
-    """``(meta, learner state)`` of a run folder; :class:`InputError` if it has no readable checkpoint."""
+def load_checkpoint(folder: str | os.PathLike[str], option: str = "--resume") -> tuple[dict[str, Any], dict[str, Any]]:
+    """``(meta, learner state)`` of a run folder; :class:`InputError` if it has no readable checkpoint.
+
+    :param folder: the run folder.
+    :param option: the command-line option that named it (for the error message).
+    """
     path = Path(folder) / CHECKPOINT
     if not path.is_file():
-        raise InputError(f"{folder} holds no {CHECKPOINT}; --resume takes the folder of a `qreason train` run")
+        raise InputError(f"{folder} holds no {CHECKPOINT}; {option} takes the folder of a `qreason train` run")
     try:
         with open(path, "rb") as fh:
             data = pickle.load(fh)
@@ -73,6 +79,7 @@ def summary_of(learner: Learner, wall_time_s: float, meta: dict[str, Any]) -> di
         "settings": meta.get("settings"),
         "model": learner.model.to_text() if learner.model is not None else None,
         "circular": sorted(learner.circular),
+        "init_from": learner.transferred_from["folder"] if learner.transferred_from else None,
         "landmarks": [
             {"variable": sw.variable, "value": sw.value, "u": sw.tuner.value, "tuned": sw.tuner.converged,
              "trials": sw.tuner.history, "failed": list(sw.failed)}
@@ -112,6 +119,10 @@ def write_run(learner: Learner, out: str | os.PathLike[str], wall_time_s: float,
         variables=np.array(learner.task.domain.names),
         control_names=np.array([c.name for c in learner.task.domain.controls]),
     )
+    if learner.transferred_from is not None:
+        from qreason.transfer import transfer_report
+
+        atomic_write_json(folder / "transfer.json", transfer_report(learner))
     if figures:
         _figures(learner, folder)
     return summary
@@ -122,7 +133,7 @@ def _figures(learner: Learner, folder: Path) -> None:
 
     plot_learning_curve(
         [s.reward for s in learner.summaries], [s.balanced for s in learner.summaries],
-        folder / "learning_curve.png", experimentation_episodes=learner.settings.experimentation,
+        folder / "learning_curve.png", experimentation_episodes=learner.experiment_episodes,
         title=f"{learner.task.name}, seed {learner.settings.seed}",
     )
     if learner.induction is not None:

@@ -40,16 +40,31 @@ class Bisection:
     backoff: float = 0.02
     history: list[tuple[float, bool]] = field(default_factory=list)
     tuning_trials: int = 0
+    origin: float = 0.0
+    recheck: bool = False
 
     @property
     def converged(self) -> bool:
-        """Whether the bracket is narrower than the tolerance."""
-        return abs(self.bad - self.good) < self.tolerance
+        """Whether the bracket is narrower than the tolerance (and no re-check is pending)."""
+        return not self.recheck and abs(self.bad - self.good) < self.tolerance
+
+    def reopen(self, margin: float | None = None) -> Bisection:
+        """A fresh tuner for a changed plant, starting from this one's result.
+
+        The next trial re-checks the value in use. If it passes, the old bracket stands (tuned
+        again at the cost of that one trial); if it fails, bisection starts again between the
+        original known-good end (``origin``) and the failed value.
+
+        :param margin: the new tuner's safety margin (default: this one's).
+        """
+        return Bisection(good=self.good, bad=self.bad, tolerance=self.tolerance,
+                         margin=self.margin if margin is None else margin, backoff=self.backoff,
+                         origin=self.origin, recheck=True)
 
     @property
     def value(self) -> float:
         """The value to try next (the midpoint), or the one to use once converged."""
-        if self.converged:
+        if self.converged or self.recheck:
             toward_good = -1.0 if self.bad > self.good else 1.0
             return self.good + toward_good * self.margin
         return 0.5 * (self.good + self.bad)
@@ -57,6 +72,12 @@ class Bisection:
     def record(self, value: float, passed: bool) -> None:
         """Learn from one trial of ``value``."""
         self.history.append((value, passed))
+        if self.recheck:
+            self.recheck = False
+            self.tuning_trials += 1
+            if not passed:
+                self.good, self.bad = self.origin, value
+            return
         if not self.converged:
             self.tuning_trials += 1
         if self.converged:

@@ -169,6 +169,20 @@ def test_extend_keeps_the_regions_when_new_labels_agree():
     assert changed.model is not base.model
 
 
+def test_agreement_checks_a_model_against_samples_it_was_not_learned_from():
+    settings = make_settings(["F"], ["y"], ["theta", "w"], ["theta"])
+    base = induce_full(_pendulum_like(0.0, n=1500, seed=1), settings)
+    other = induce_full(_pendulum_like(0.0, n=1500, seed=4), settings)
+    assert other.agreement(base.model) > 0.95  # the same physics
+    flipped = _pendulum_like(0.0, n=1500, seed=3)
+    flipped = induce_full(Samples({**flipped.columns, "y": -flipped["y"]}), settings)
+    assert flipped.agreement(base.model) < 0.05  # every sign the other way round
+    kept = flipped.with_model(base.model)
+    assert kept.model is base.model and kept.labels is flipped.labels
+    relearned = kept.relearned(np.random.default_rng(0))
+    assert relearned.model.to_text() == flipped.model.to_text()  # the labels' own regions again
+
+
 def test_bad_input():
     s = _pendulum_like(0.0, n=200)
     with pytest.raises(InputError, match="too few samples"):

@@ -37,6 +37,22 @@ def test_bisection_margin_and_backoff_in_use():
     assert tuner.good == pytest.approx(good - 0.02)
 
 
+def test_reopened_bisection_rechecks_the_tuned_value_first():
+    tuned = Bisection(good=0.0, bad=1.0, tolerance=0.02)
+    while not tuned.converged:
+        tuned.record(tuned.value, tuned.value <= 0.7)
+    again = tuned.reopen()
+    assert not again.converged and again.value == pytest.approx(tuned.value) and again.history == []
+    again.record(again.value, passed=True)  # still good on the changed plant: the old bracket stands
+    assert again.converged and again.tuning_trials == 1 and again.value == pytest.approx(tuned.value)
+    moved = tuned.reopen(margin=0.05)
+    assert moved.value == pytest.approx(tuned.good - 0.05)  # the new run's safety margin
+    moved = tuned.reopen()
+    while not moved.converged:  # on the changed plant only u <= 0.3 works: bisect again from origin
+        moved.record(moved.value, moved.value <= 0.3)
+    assert 0.28 <= moved.value <= 0.3 and moved.tuning_trials <= 7
+
+
 def test_switching_landmark_value_and_reason():
     sw = SwitchingLandmark("theta", math.radians(-94.4), -math.pi, math.radians(-90.0), ("a", "b"))
     assert sw.at(0.0) == pytest.approx(math.radians(-94.4))
@@ -63,7 +79,7 @@ def test_split_happens_when_a_step_turns_short(discovered):
     assert sw.turn == pytest.approx(first["failed_values"][0])
     lo, hi = sorted((sw.far_end, sw.aimed))
     assert lo < sw.turn < hi  # the turn lies inside the interval, short of the aimed landmark
-    assert discovered.remembered == 3  # the episode whose plans reached the goal
+    assert discovered.remembered is discovered.traces[3]  # the episode whose plans reached the goal
 
 
 def test_split_never_happens_otherwise(discovered):

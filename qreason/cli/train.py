@@ -21,9 +21,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         "trajectories.npz, learning_curve.png and episode_last.png to --out, and a checkpoint after "
         "every episode (continue a stopped run with --resume DIR).",
     )
-    p.add_argument("--domain", default="cartpole", metavar="NAME|FILE.toml",
-                   help="a shipped domain (`qreason domains` lists them; default: cartpole) or a domain "
-                   "description file")
+    p.add_argument("--domain", default=None, metavar="NAME|FILE.toml",
+                   help="a shipped domain (`qreason domains` lists them; default: cartpole, or with "
+                   "--init-from the source run's) or a domain description file")
     p.add_argument("--episodes", type=int, default=None,
                    help="episodes in all, experimentation included (60; with --resume: the run's own)")
     p.add_argument("--experimentation", type=int, default=3, help="random experimentation episodes first (3)")
@@ -31,6 +31,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of every random choice (0)")
     p.add_argument("--out", default=None, metavar="DIR", help="run folder (default: runs/<domain>-seed<S>)")
     p.add_argument("--resume", default=None, metavar="DIR", help="continue the run in DIR from its last episode")
+    p.add_argument("--init-from", default=None, metavar="RUN_DIR",
+                   help="transfer: start from a finished run's qualitative model, state space, transitions, "
+                   "switching landmarks and the plan that worked (execution parameters re-learned), e.g. on "
+                   "a changed --plant; no experimentation episodes; writes transfer.json")
     p.add_argument("--rules", default=None, metavar="DIR", help="an edited copy of the ASP rules")
     p.add_argument("--transitions", choices=["hypotheses", "observed"], default="hypotheses",
                    help="hypotheses: observed transitions plus continuity hypotheses into the goal (default); "
@@ -75,8 +79,11 @@ def run(args: argparse.Namespace) -> int:
     from qreason.learner import Learner
     from qreason.planner import Planner
     from qreason.runfolder import load_checkpoint, save_checkpoint, write_run
+    from qreason.transfer import transfer_learner
     from sim.domains import get_task, parse_plant
 
+    if args.resume and args.init_from:
+        raise InputError("--resume continues a run and --init-from starts one: give only one of them")
     if args.resume:
         meta, state = load_checkpoint(args.resume)
         task = get_task(meta["domain"], meta.get("plant"))
@@ -87,6 +94,11 @@ def run(args: argparse.Namespace) -> int:
             raise InputError(f"--episodes must be >= 1, got {episodes}")
         elapsed = meta.get("wall_time_s", 0.0)
     else:
+        if args.init_from:
+            source_meta, source_state = load_checkpoint(args.init_from, "--init-from")
+            if args.domain is None:
+                args.domain = source_meta["domain"]
+        args.domain = args.domain or "cartpole"
         plant = parse_plant(args.plant)
         if not 0.0 <= args.switch_margin < 1.0:
             raise InputError(f"--switch-margin must lie in [0, 1), got {args.switch_margin}")
@@ -95,12 +107,16 @@ def run(args: argparse.Namespace) -> int:
         if settings.rules_dir is not None:
             Planner(rules_dir=settings.rules_dir).states()  # a rules folder that does not parse fails now
         out = Path(args.out) if args.out else Path("runs") / f"{task.name}-seed{settings.seed}"
-        learner = Learner(task, settings)
+        if args.init_from:
+            learner = transfer_learner(source_meta, source_state, task, settings, args.init_from)
+        else:
+            learner = Learner(task, settings)
         episodes = args.episodes if args.episodes is not None else 60
         elapsed = 0.0
         source = getattr(task, "source", None)  # a description file: resume and explain read it again
         domain = args.domain if args.domain in shipped_domains() or source is None else source
-        meta = {"domain": domain, "plant": plant, "episodes": episodes, "settings": dataclasses.asdict(settings)}
+        meta = {"domain": domain, "plant": plant, "episodes": episodes, "settings": dataclasses.asdict(settings),
+                "init_from": args.init_from}
     ensure_dir(out)
     meta["episodes"] = episodes
     start = time.perf_counter() - elapsed
@@ -129,4 +145,35 @@ def run(args: argparse.Namespace) -> int:
           f"first balanced episode {first if first is not None else 'none'}; "
           f"balanced {sum(summary['balanced'])}/{summary['episodes']}; "
           f"mean reward of the second half {sum(late) / len(late):.3f}; results in {out}")
+    if learner.transferred_from is not None:
+        print(_transfer_line(learner))
     return 0
+
+
+def _transfer_line(learner) -> str:
+    """One line on what a transferred run kept (the details are in transfer.json)."""
+    import math
+
+    from qreason.statespace import display_scale
+    from qreason.transfer import transfer_report
+
+    rep = transfer_report(learner)
+
+    def yes(flag: bool | None) -> str:
+        return "not known yet" if flag is None else ("yes" if flag else "no")
+
+    share = rep["label_agreement"]
+    def show(variable: str, x: float) -> str:
+        unit = learner.task.domain.variable(variable).unit
+        scale = display_scale(unit)
+        return f"{x * scale:.4g} {unit.replace('rad', 'deg') if scale != 1.0 else unit}".rstrip()
+
+    marks = "; ".join(
+        f"{m['variable']} switch {show(m['variable'], m['source_value'])} -> {show(m['variable'], m['value'])} "
+        f"({m['trials']} {'trial' if m['trials'] == 1 else 'trials'})"
+        for m in rep["landmarks"]
+    )
+    return (f"transfer from {rep['source']['folder']}: model unchanged {yes(rep['model_unchanged'])}"
+            + (f" ({100 * share:.1f}% of the new labels agree)" if share is not None and not math.isnan(share) else "")
+            + f"; plan unchanged {yes(rep['plan_unchanged'])}" + (f"; {marks}" if marks else "")
+            + "; see transfer.json")

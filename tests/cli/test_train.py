@@ -145,3 +145,35 @@ def test_bad_plant_arguments(tmp_path, capsys, args, message):
     assert main(["train", *args, "--out", str(tmp_path / "x"), "--no-progress"]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and message in err
+
+
+def test_init_from_transfers_to_a_changed_plant(run_dir, tmp_path, capsys):
+    out = tmp_path / "long"
+    capsys.readouterr()
+    assert main(["train", "--init-from", str(run_dir), "--plant", "pole_length_m=2,pole_mass_kg=0.5,cart_mass_kg=5",
+                 "--episodes", "2", "--seed", "1", "--out", str(out), "--no-progress"]) == 0
+    printed = capsys.readouterr().out
+    assert f"transfer from {run_dir}: model unchanged yes" in printed and "plan unchanged yes" in printed
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["kinds"] == ["planned", "planned"] and summary["first_balanced_episode"] == 1
+    assert summary["init_from"] == str(run_dir)
+    report = json.loads((out / "transfer.json").read_text())
+    assert report["source"]["folder"] == str(run_dir) and report["source"]["episodes"] == 5
+    assert report["model_unchanged"] and report["plan_unchanged"] and report["plan"][-1] == "0/zero"
+    # the transferred run resumes like any other
+    assert main(["train", "--resume", str(out), "--episodes", "3", "--no-progress"]) == 0
+    assert len(json.loads((out / "summary.json").read_text())["episode_rewards"]) == 3
+
+
+def test_init_from_refuses_what_cannot_transfer(run_dir, tmp_path, capsys):
+    capsys.readouterr()
+    assert main(["train", "--init-from", str(run_dir), "--domain", "pendulum", "--out", str(tmp_path / "p"),
+                 "--no-progress"]) == 2
+    assert main(["train", "--init-from", str(tmp_path / "none"), "--out", str(tmp_path / "q"), "--no-progress"]) == 2
+    assert main(["train", "--init-from", str(run_dir), "--resume", str(run_dir), "--no-progress"]) == 2
+    errs = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
+    assert len(errs) == 3
+    assert "does not match 'pendulum'" in errs[0] and "controls" in errs[0]
+    assert "--init-from takes the folder" in errs[1]
+    assert "give only one of them" in errs[2]
+    assert not (tmp_path / "p").exists()

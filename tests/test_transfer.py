@@ -1,0 +1,138 @@
+"""Transfer (``--init-from``): what a changed plant keeps, what it re-learns, and what it refuses."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import pickle
+
+import numpy as np
+import pytest
+
+from qreason.errors import InputError
+from qreason.learner import Learner, LearnerSettings
+from qreason.transfer import compatibility_problems, plan_shape, transfer_learner, transfer_report
+from sim.cartpole import CartPoleParams
+from sim.domains import CartPolePlant, cartpole_task, get_task
+
+LONG = {"pole_length_m": 2.0, "pole_mass_kg": 0.5, "cart_mass_kg": 5.0}
+SHORT = {"pole_length_m": 0.5, "max_speed_rad_s": 8.886}  # the speed cap scaled with sqrt(g / l)
+META = {"domain": "cartpole", "plant": {}}
+
+
+@pytest.fixture(scope="module")
+def source() -> Learner:
+    """Seed 0 on the paper's plant: the landmark is discovered in episode 4 and tuned afterwards."""
+    learner = Learner(cartpole_task(), LearnerSettings(seed=0))
+    for _ in range(12):
+        learner.run_episode()
+    assert learner.switches and learner.switches[0].tuner.converged
+    return learner
+
+
+def _state(learner: Learner) -> dict:
+    return pickle.loads(pickle.dumps(learner.state()))  # what a checkpoint gives back
+
+
+def _transfer(source: Learner, plant: dict, episodes: int, seed: int = 7) -> Learner:
+    learner = transfer_learner(META, _state(source), get_task("cartpole", plant), LearnerSettings(seed=seed), "src")
+    for _ in range(episodes):
+        learner.run_episode()
+    return learner
+
+
+@pytest.mark.parametrize("plant", [LONG, SHORT], ids=["long-heavy", "short"])
+def test_transfer_balances_in_its_first_episode_keeping_model_and_plan(source, plant):
+    learner = _transfer(source, plant, 3)
+    assert [s.kind for s in learner.summaries] == ["planned"] * 3  # no experimentation
+    assert learner.summaries[0].balanced and all(s.balanced for s in learner.summaries)
+    report = transfer_report(learner)
+    assert report["model_unchanged"] is True and report["model_changes"] == []
+    assert report["label_agreement"] >= 0.9
+    assert report["plan_unchanged"] is True and report["plan"] == report["source_plan"]
+    assert report["first_balanced_episode"] == 1
+    (mark,) = report["landmarks"]
+    assert mark["trials"] == 1 and mark["tuned"]  # re-checked once, passed: the old bracket stands
+    assert mark["value"] == pytest.approx(source.switches[0].value)
+
+
+def test_execution_parameters_are_relearned_on_the_new_plant(source):
+    learner = transfer_learner(META, _state(source), get_task("cartpole", LONG), LearnerSettings(seed=7), "src")
+    before = learner.fields["theta"]
+    assert before == source.fields["theta"]  # the source's serve the first episode only
+    learner.run_episode()
+    after = learner.fields["theta"]
+    assert sum(after.counts) <= len(learner.samples) * 36  # fitted on the new plant's samples alone
+    assert set(learner.samples["episode"]) == {0.0}
+    # the 2 m pole on a 5 kg cart: the same force gain, half the pull of gravity (g / l halves)
+    gravity_before, gravity_after = (max(abs(b) for b in f.b0) for f in (before, after))
+    assert gravity_after == pytest.approx(0.5 * gravity_before, rel=0.25)
+    assert max(abs(b) for b in after.b1) == pytest.approx(max(abs(b) for b in before.b1), rel=0.25)
+    speeds = np.abs(learner.traces[0].observations[:, 1]).max()
+    assert learner.top_speeds["theta_dot"] == pytest.approx(speeds)
+
+
+def test_source_transitions_are_evidence_before_any_new_episode(source):
+    learner = transfer_learner(META, _state(source), get_task("cartpole", LONG), LearnerSettings(seed=7), "src")
+    assert learner.episode == 0 and learner.prior_traces
+    observed = set(learner.transitions.observed)
+    assert observed == set(source.transitions.observed)  # the same space, the same evidence
+    domain = learner.task.domain
+    start, goal = (learner.space.locate([values[n] for n in domain.names]).name
+                   for values in (domain.initial, domain.goal))
+    assert learner.planner().plans(start, goal, 12)  # a plan from hanging down to upright, at once
+
+
+class _ReversedForce(CartPolePlant):
+    """A plant whose actuator is wired the other way round: the model's signs no longer hold."""
+
+    def step(self, controls: np.ndarray) -> tuple[np.ndarray, float]:
+        return super().step(-np.asarray(controls, dtype=float))
+
+
+def test_a_contradicted_model_is_replaced(source):
+    task = dataclasses.replace(cartpole_task(CartPoleParams()), make_plant=lambda: _ReversedForce(CartPoleParams()))
+    assert compatibility_problems(source.task, task) == []  # nothing in the description tells
+    learner = transfer_learner(META, _state(source), task, LearnerSettings(seed=3), "src")
+    learner.run_episode()
+    learner.run_episode()
+    report = transfer_report(learner)
+    assert report["label_agreement"] < 0.5  # the new plant's labels say the opposite
+    assert report["model_unchanged"] is False and report["model_changes"]
+    upright = learner.model.region_of({"theta": 0.0})
+    assert str(upright.constraints[0]) == "theta_ddot = Q-(F)"
+
+
+def test_incompatible_domains_are_refused(source):
+    pendulum = get_task("pendulum")
+    problems = compatibility_problems(source.task, pendulum)
+    assert any("controls" in p for p in problems)
+    with pytest.raises(InputError, match="does not match"):
+        transfer_learner(META, _state(source), pendulum, LearnerSettings(), "src")
+    moved_goal = dataclasses.replace(source.task, domain=dataclasses.replace(
+        source.task.domain, goal={"theta": math.radians(10), "theta_dot": 0.0}))
+    assert any(p.startswith("goal values") for p in compatibility_problems(source.task, moved_goal))
+    assert compatibility_problems(source.task, get_task("cartpole", LONG)) == []
+
+
+def test_a_run_without_a_model_cannot_seed_a_transfer():
+    young = Learner(cartpole_task(), LearnerSettings(seed=0))
+    young.run_episode()  # experimentation only
+    with pytest.raises(InputError, match="no model yet"):
+        transfer_learner(META, _state(young), cartpole_task(), LearnerSettings(), "young")
+
+
+def test_plan_shape_ignores_where_a_landmark_sits(source):
+    plan = source.preferred_plan()
+    shape = plan_shape(source.space, plan)
+    moved = source.space.with_landmark("theta", source.switches[0].value)  # already there: same space
+    assert plan_shape(moved, plan) == shape
+    assert len(shape) == len(plan) and shape[0] != shape[-1]
+    assert plan_shape(source.space, None) is None
+
+
+def test_transfer_is_seeded(source):
+    a = _transfer(source, LONG, 2, seed=5)
+    b = _transfer(source, LONG, 2, seed=5)
+    assert [s.reward for s in a.summaries] == [s.reward for s in b.summaries]
+    np.testing.assert_array_equal(a.traces[-1].controls, b.traces[-1].controls)
