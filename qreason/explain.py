@@ -30,6 +30,7 @@ class Explanation:
     :param chosen: that episode's plans as ``(plan text, outcome, failed transition)``.
     :param returns: overshoot state -> the shortest plan back to the goal (``None``: no plan).
     :param landmarks: the discovered switching landmarks, each with why it exists.
+    :param origin: for a run started with ``--init-from``, where its knowledge came from.
     """
 
     model_text: str
@@ -38,10 +39,13 @@ class Explanation:
     chosen: list[tuple[str, str, tuple[str, str] | None]] = field(default_factory=list)
     returns: dict[str, Plan | None] = field(default_factory=dict)
     landmarks: list[str] = field(default_factory=list)
+    origin: list[str] = field(default_factory=list)
 
     def text(self) -> str:
         """The explanation as plain text."""
         lines = ["The learned qualitative model:", *("  " + line for line in self.model_text.splitlines())]
+        if self.origin:
+            lines += ["", "Transferred:", *("  " + text for text in self.origin)]
         if self.landmarks:
             lines += ["", "Landmarks discovered while learning:", *("  " + text for text in self.landmarks)]
         if self.path is not None:
@@ -112,4 +116,28 @@ def explain(learner: Learner, depth: int | None = None) -> Explanation:
         plans = planner.plans(name, goal_state.name, depth)
         returns[name] = plans[0] if plans else None
     landmarks = [sw.reason(domain.variable(sw.variable).unit) for sw in learner.switches]
-    return Explanation(learner.model.to_text(), path, episode, chosen, returns, landmarks)
+    return Explanation(learner.model.to_text(), path, episode, chosen, returns, landmarks, _origin(learner))
+
+
+def _origin(learner: Learner) -> list[str]:
+    """Where a transferred run's knowledge came from, and what the new plant made of it."""
+    if learner.transferred_from is None:
+        return []
+    from qreason.transfer import transfer_report
+
+    rep = transfer_report(learner)
+    src = rep["source"]
+
+    def verdict(flag: bool | None, what: str) -> str:
+        return f"{what} {'unchanged' if flag else 'changed'}" if flag is not None else f"{what} not checked yet"
+
+    lines = [f"from {src['folder']} ({src['domain']}, seed {src['seed']}, {src['episodes']} episodes, "
+             f"plant {src['plant'] or 'as described'}): model, state space, landmarks, transitions and "
+             f"the plan that worked; execution parameters re-learned here",
+             f"{verdict(rep['model_unchanged'], 'the model is')}; {verdict(rep['plan_unchanged'], 'the plan is')}"]
+    lines += [f"- {c}" for c in rep["model_changes"] or []]
+    if rep["landmarks_dropped"]:
+        dropped = ", ".join(f"{m['variable']} = {m['value']:.4g}" for m in rep["landmarks_dropped"])
+        lines.append(f"- the first episode's shortest plans reached the goal by a shorter way, turning short nowhere: "
+                     f"the switching landmark(s) ({dropped}, internal units) are not needed on this plant")
+    return lines

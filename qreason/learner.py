@@ -172,6 +172,8 @@ class Learner:
         self.model_check: float | None = None  # a transferred model stands while this share of labels agree
         self.transferred_from: dict[str, Any] | None = None  # where a transferred start came from
         self.prior_traces: list[EpisodeTrace] = []  # a source run's episodes: evidence of transitions only
+        self.retry_shortest = False  # next planned episode: the shortest plans first, not the remembered one
+        self.shortest_retry: str | None = None  # how that try ended: "worked" or "failed"
 
     # -- checkpoints ---------------------------------------------------------------------------
     _TRANSIENT = ("task", "_planner", "_planner_key", "_plant", "_cache", "_cached_pairs")
@@ -211,7 +213,7 @@ class Learner:
         if self.episode < self.experiment_episodes:
             trace = self._experiment()
         else:
-            preferred = self.preferred_plan()
+            preferred = None if self.retry_shortest else self.preferred_plan()
             used_preferred = preferred is not None
             if self.switches:
                 self._trial_u = self.switches[0].tuner.value
@@ -220,7 +222,9 @@ class Learner:
                 self.settings.execution, self.rng, plant=self._plant, preferred=preferred,
             )
         self._feedback(trace)
-        if trace.kind == "planned":
+        if trace.kind == "planned" and self.retry_shortest:
+            self._after_shortest_retry(trace)
+        elif trace.kind == "planned":
             self._learn_switch(trace, used_preferred)
         if self.episode >= self.experiment_episodes:
             self.refine()
@@ -388,6 +392,24 @@ class Learner:
                 self.remembered = trace
                 log.info("discovered a switching landmark on %s: %s", found.variable, found.reason())
                 return
+
+    def _after_shortest_retry(self, trace: EpisodeTrace) -> None:
+        """A transferred run tried the planner's shortest plans once (the evidence that they fail came
+        from another plant). If the episode reached the goal by a loop-free way shorter than the
+        remembered plan, and no step on the way turned short of its landmark (the failure a
+        switching landmark answers), the landmarks are not needed here and that episode becomes
+        the plan that worked; otherwise everything stays."""
+        self.retry_shortest = False
+        remembered = self.preferred_plan()
+        path = executed_path(self.space, self.task.domain, trace, allow_loops=False) if self.space else None
+        worked = (path is not None and (remembered is None or len(path[0]) < len(remembered))
+                  and all(self._turned_short(record) is None for record in trace.plans))
+        self.shortest_retry = "worked" if worked else "failed"
+        if worked and self.switches:
+            log.info("a shorter way reached the goal on this plant: dropping %d switching landmark(s)",
+                     len(self.switches))
+            self.switches = []
+            self.remembered = trace
 
     def _turned_short(self, record: PlanRecord) -> SwitchingLandmark | None:
         """A switching landmark if ``record`` failed because the motion turned short of its landmark."""

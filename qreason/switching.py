@@ -131,7 +131,8 @@ class SwitchingLandmark:
         def show(x: float) -> str:
             return f"{math.degrees(x):.1f} deg" if unit == "rad" else f"{x:.4g} {unit}".rstrip()
 
-        state = (f"tuned in {self.tuner.tuning_trials} episodes" if self.tuner.converged
+        trials = self.tuner.tuning_trials
+        state = (f"tuned in {trials} {'episode' if trials == 1 else 'episodes'}" if self.tuner.converged
                  else f"being tuned ({self.tuner.tuning_trials} trials so far)")
         return (
             f"switch at {self.variable} = {show(self.value)}: a landmark discovered where "

@@ -11,7 +11,13 @@ change (a longer pole, a heavier cart):
 * the **transitions**: the source's episodes are kept as evidence and abstracted, with the new
   ones, over whatever state space the run has (so a later split re-expresses them too), and the
   failure counts;
-* the **plan that worked**, re-expressed over the current state space and preferred.
+* the **plan that worked**, re-expressed over the current state space and preferred — after
+  one try of the planner's shortest plans in the first episode: the evidence that they fail (why
+  the landmark exists) came from the source plant. If that episode reaches the goal by a
+  loop-free way shorter than the remembered plan, with no step turning short of its landmark,
+  the landmarks are dropped and that episode
+  becomes the plan that worked (a 2 m pole on a 5 kg cart swings straight up);
+  ``--keep-plan`` skips the try.
 
 What is re-learned on the new plant: the execution parameters (the reachable-acceleration fields
 and top speeds are fitted on the new plant's samples from its first episode on; the source's
@@ -106,7 +112,7 @@ def plan_shape(space: StateSpace, plan: list[str] | None) -> list[list[int]] | N
 
 def transfer_learner(
     meta: dict[str, Any], state: dict[str, Any], target: Task, settings: LearnerSettings, folder: str,
-    model_check: float = MODEL_CHECK,
+    model_check: float = MODEL_CHECK, retry_shortest: bool = True,
 ) -> Learner:
     """A learner for ``target`` that starts from a finished run's qualitative knowledge.
 
@@ -117,6 +123,10 @@ def transfer_learner(
     :param folder: the source run folder (recorded in the report).
     :param model_check: the transferred model stands while at least this share of the new plant's
         Padé-labelled samples carry the constraints it gives at their place.
+    :param retry_shortest: the first episode follows the planner's shortest plans instead of the
+        remembered one (the evidence that they fail came from the source plant); if the episode
+        reaches the goal by a loop-free way shorter than the remembered plan with no step turning
+        short of its landmark, the switching landmarks are dropped and that episode becomes the plan that worked. ``False``: keep the plan and landmarks, re-checked (``--keep-plan``).
     :raises InputError: the source has no model yet, or its domain is not compatible.
     """
     from sim.domains import get_task
@@ -141,6 +151,7 @@ def transfer_learner(
     learner.top_speeds = dict(source.top_speeds)
     learner.experiment_episodes = 0
     learner.model_check = model_check
+    learner.retry_shortest = retry_shortest and bool(source.switches)
     learner.space = learner._space_for(source.model)
     learner._abstract_evidence()
     source_plan = source.preferred_plan()
@@ -168,8 +179,10 @@ def transfer_report(learner: Learner) -> dict[str, Any]:
     ``label_agreement`` is the share of the new plant's Padé-labelled samples that carry the
     source model's constraints at their place; ``plan_unchanged``
     compares the plan that worked in the source with the one preferred now (both as state
-    sequences); ``landmarks`` gives each switching point before and after, with the trials its
-    re-check and re-bisection cost.
+    sequences); ``shortest_retry`` says how the first episode's try of the shortest plans ended
+    (``worked``: the switching landmarks were dropped, listed in ``landmarks_dropped``; ``failed``;
+    ``null``: not tried); ``landmarks`` gives each switching point kept, before and after, with the
+    trials its re-check and re-bisection cost.
     """
     origin = learner.transferred_from
     if origin is None:
@@ -196,9 +209,11 @@ def transfer_report(learner: Learner) -> dict[str, Any]:
             and [len(learner.space.space(v).values()) for v in learner.space.names] == origin["values_per_variable"]
         ),
         "first_balanced_episode": first,
+        "shortest_retry": learner.shortest_retry,
         "landmarks": [
             {"variable": sw.variable, "source_value": before["value"], "value": sw.value, "u": sw.tuner.value,
              "tuned": sw.tuner.converged, "trials": sw.tuner.tuning_trials, "history": sw.tuner.history}
             for sw, before in zip(learner.switches, origin["landmarks"], strict=False)
         ],
+        "landmarks_dropped": origin["landmarks"] if origin["landmarks"] and not learner.switches else [],
     }

@@ -34,26 +34,47 @@ def _state(learner: Learner) -> dict:
     return pickle.loads(pickle.dumps(learner.state()))  # what a checkpoint gives back
 
 
-def _transfer(source: Learner, plant: dict, episodes: int, seed: int = 7) -> Learner:
-    learner = transfer_learner(META, _state(source), get_task("cartpole", plant), LearnerSettings(seed=seed), "src")
+def _transfer(source: Learner, plant: dict, episodes: int, seed: int = 7, retry_shortest: bool = True) -> Learner:
+    learner = transfer_learner(META, _state(source), get_task("cartpole", plant), LearnerSettings(seed=seed), "src",
+                               retry_shortest=retry_shortest)
     for _ in range(episodes):
         learner.run_episode()
     return learner
 
 
 @pytest.mark.parametrize("plant", [LONG, SHORT], ids=["long-heavy", "short"])
-def test_transfer_balances_in_its_first_episode_keeping_model_and_plan(source, plant):
-    learner = _transfer(source, plant, 3)
+def test_kept_plan_balances_in_the_first_episode_with_model_and_landmark(source, plant):
+    learner = _transfer(source, plant, 3, retry_shortest=False)
     assert [s.kind for s in learner.summaries] == ["planned"] * 3  # no experimentation
-    assert learner.summaries[0].balanced and all(s.balanced for s in learner.summaries)
+    assert all(s.balanced for s in learner.summaries)
     report = transfer_report(learner)
     assert report["model_unchanged"] is True and report["model_changes"] == []
     assert report["label_agreement"] >= 0.9
     assert report["plan_unchanged"] is True and report["plan"] == report["source_plan"]
-    assert report["first_balanced_episode"] == 1
+    assert report["first_balanced_episode"] == 1 and report["shortest_retry"] is None
     (mark,) = report["landmarks"]
     assert mark["trials"] == 1 and mark["tuned"]  # re-checked once, passed: the old bracket stands
     assert mark["value"] == pytest.approx(source.switches[0].value)
+
+
+def test_the_long_pole_swings_straight_up_and_drops_the_landmark(source):
+    learner = _transfer(source, LONG, 2)
+    report = transfer_report(learner)
+    assert report["shortest_retry"] == "worked" and report["landmarks"] == []
+    assert [m["value"] for m in report["landmarks_dropped"]] == [pytest.approx(source.switches[0].value)]
+    assert report["plan_unchanged"] is False and len(report["plan"]) < len(report["source_plan"])
+    assert report["model_unchanged"] is True
+    assert all(s.balanced for s in learner.summaries)
+    assert learner.summaries[1].plans[0]["outcome"] == "goal"  # the new plan that worked, followed
+    assert learner.summaries[1].reward > -1.0  # the swing-up without the back-swing (-1.44 with it)
+
+
+def test_the_short_pole_still_needs_the_landmark(source):
+    learner = _transfer(source, SHORT, 2)
+    report = transfer_report(learner)
+    assert report["shortest_retry"] == "failed" and len(report["landmarks"]) == 1
+    assert report["plan_unchanged"] is True
+    assert learner.summaries[1].balanced and learner.summaries[1].plans[0]["outcome"] == "goal"
 
 
 def test_execution_parameters_are_relearned_on_the_new_plant(source):
@@ -99,7 +120,7 @@ def test_a_contradicted_model_is_replaced(source):
     report = transfer_report(learner)
     assert report["label_agreement"] < 0.5  # the new plant's labels say the opposite
     assert report["model_unchanged"] is False and report["model_changes"]
-    upright = learner.model.region_of({"theta": 0.0})
+    upright = learner.model.region_of({"theta": 0.0, "theta_dot": 0.0})
     assert str(upright.constraints[0]) == "theta_ddot = Q-(F)"
 
 

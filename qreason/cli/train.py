@@ -35,6 +35,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="transfer: start from a finished run's qualitative model, state space, transitions, "
                    "switching landmarks and the plan that worked (execution parameters re-learned), e.g. on "
                    "a changed --plant; no experimentation episodes; writes transfer.json")
+    p.add_argument("--keep-plan", action="store_true",
+                   help="with --init-from: follow the source's plan that worked from the first episode, without "
+                   "first trying the shortest plans on the new plant")
     p.add_argument("--rules", default=None, metavar="DIR", help="an edited copy of the ASP rules")
     p.add_argument("--transitions", choices=["hypotheses", "observed"], default="hypotheses",
                    help="hypotheses: observed transitions plus continuity hypotheses into the goal (default); "
@@ -108,7 +111,8 @@ def run(args: argparse.Namespace) -> int:
             Planner(rules_dir=settings.rules_dir).states()  # a rules folder that does not parse fails now
         out = Path(args.out) if args.out else Path("runs") / f"{task.name}-seed{settings.seed}"
         if args.init_from:
-            learner = transfer_learner(source_meta, source_state, task, settings, args.init_from)
+            learner = transfer_learner(source_meta, source_state, task, settings, args.init_from,
+                                       retry_shortest=not args.keep_plan)
         else:
             learner = Learner(task, settings)
         episodes = args.episodes if args.episodes is not None else 60
@@ -163,16 +167,21 @@ def _transfer_line(learner) -> str:
         return "not known yet" if flag is None else ("yes" if flag else "no")
 
     share = rep["label_agreement"]
+
     def show(variable: str, x: float) -> str:
         unit = learner.task.domain.variable(variable).unit
         scale = display_scale(unit)
         return f"{x * scale:.4g} {unit.replace('rad', 'deg') if scale != 1.0 else unit}".rstrip()
 
-    marks = "; ".join(
-        f"{m['variable']} switch {show(m['variable'], m['source_value'])} -> {show(m['variable'], m['value'])} "
-        f"({m['trials']} {'trial' if m['trials'] == 1 else 'trials'})"
-        for m in rep["landmarks"]
-    )
+    if rep["landmarks_dropped"]:
+        dropped = ", ".join(f"{m['variable']} = {show(m['variable'], m['value'])}" for m in rep["landmarks_dropped"])
+        marks = f"a shorter way reached the goal here, turning short nowhere: dropped the switching landmark {dropped}"
+    else:
+        marks = "; ".join(
+            f"{m['variable']} switch {show(m['variable'], m['source_value'])} -> {show(m['variable'], m['value'])} "
+            f"({m['trials']} {'trial' if m['trials'] == 1 else 'trials'})"
+            for m in rep["landmarks"]
+        )
     return (f"transfer from {rep['source']['folder']}: model unchanged {yes(rep['model_unchanged'])}"
             + (f" ({100 * share:.1f}% of the new labels agree)" if share is not None and not math.isnan(share) else "")
             + f"; plan unchanged {yes(rep['plan_unchanged'])}" + (f"; {marks}" if marks else "")

@@ -153,13 +153,23 @@ def test_init_from_transfers_to_a_changed_plant(run_dir, tmp_path, capsys):
     assert main(["train", "--init-from", str(run_dir), "--plant", "pole_length_m=2,pole_mass_kg=0.5,cart_mass_kg=5",
                  "--episodes", "2", "--seed", "1", "--out", str(out), "--no-progress"]) == 0
     printed = capsys.readouterr().out
-    assert f"transfer from {run_dir}: model unchanged yes" in printed and "plan unchanged yes" in printed
+    assert f"transfer from {run_dir}: model unchanged yes" in printed and "plan unchanged no" in printed
+    assert "a shorter way reached the goal here, turning short nowhere: dropped the switching landmark theta" in printed
     summary = json.loads((out / "summary.json").read_text())
     assert summary["kinds"] == ["planned", "planned"] and summary["first_balanced_episode"] == 1
     assert summary["init_from"] == str(run_dir)
     report = json.loads((out / "transfer.json").read_text())
     assert report["source"]["folder"] == str(run_dir) and report["source"]["episodes"] == 5
-    assert report["model_unchanged"] and report["plan_unchanged"] and report["plan"][-1] == "0/zero"
+    assert report["model_unchanged"] and report["plan"][-1] == "0/zero" and report["shortest_retry"] == "worked"
+    assert len(report["plan"]) < len(report["source_plan"]) and report["landmarks"] == []
+    assert main(["explain", str(out)]) == 0
+    explained = capsys.readouterr().out
+    assert f"Transferred:\n  from {run_dir} (cartpole, seed 0, 5 episodes" in explained
+    assert "the model is unchanged; the plan is changed" in explained and "not needed on this plant" in explained
+    kept = tmp_path / "kept"
+    assert main(["train", "--init-from", str(run_dir), "--plant", "pole_length_m=2,pole_mass_kg=0.5,cart_mass_kg=5",
+                 "--keep-plan", "--episodes", "2", "--out", str(kept), "--no-progress"]) == 0
+    assert "plan unchanged yes; theta switch" in capsys.readouterr().out
     # the transferred run resumes like any other
     assert main(["train", "--resume", str(out), "--episodes", "3", "--no-progress"]) == 0
     assert len(json.loads((out / "summary.json").read_text())["episode_rewards"]) == 3
