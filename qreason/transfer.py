@@ -126,7 +126,8 @@ def transfer_learner(
     :param retry_shortest: the first episode follows the planner's shortest plans instead of the
         remembered one (the evidence that they fail came from the source plant); if the episode
         reaches the goal by a loop-free way shorter than the remembered plan with no step turning
-        short of its landmark, the switching landmarks are dropped and that episode becomes the plan that worked. ``False``: keep the plan and landmarks, re-checked (``--keep-plan``).
+        short of its landmark, the switching landmarks are dropped and that episode becomes the
+        plan that worked. ``False``: keep the plan and landmarks, re-checked (``--keep-plan``).
     :raises InputError: the source has no model yet, or its domain is not compatible.
     """
     from sim.domains import get_task
