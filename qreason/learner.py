@@ -157,7 +157,7 @@ class Learner:
         self.top_speeds: dict[str, float] = {}
         self.summaries: list[EpisodeSummary] = []
         self._planner: Planner | None = None
-        self._planner_key: str | None = None
+        self._planner_key: tuple | None = None
         self._cache: _CachedPlans | None = None
         self._cached_pairs: set[tuple[str, str]] = set()
         self._abstracted = 0  # traces already abstracted into self.transitions
@@ -476,8 +476,8 @@ class Learner:
         """
         assert self.space is not None
         observed = TransitionTable(observed={p: dict(a) for p, a in self.transitions.observed.items()})
-        key = self.space.to_facts(self.model) + (self.model.to_facts() if self.model else "")
-        if key != self._planner_key or self._planner is None:
+        key = (self.space, self.model)  # equal spaces and models give the same facts
+        if self._planner is None or key != self._planner_key:
             constants = {"hyp_scope": "none"} if self.settings.transitions == "observed" else {}
             planner = Planner(rules_dir=self.settings.rules_dir, constants=constants)
             planner.add_facts(situation_facts(self.space, self.model, observed))

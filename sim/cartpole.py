@@ -235,9 +235,30 @@ class CartPole:
         self._rk4_fn = _rk4_step_function(self.params)
         self._step_fn = _env_step_function(self.params, self._rk4_fn)
         self._rollout_fns: dict[tuple[int, int], ca.Function] = {}
+        self._fast: tuple | None = None  # the step function's evaluation buffer, made on first use
         self.state = np.zeros(4)
         self.steps = 0
         self.reset()
+
+    def __getstate__(self) -> dict:
+        state = dict(self.__dict__)
+        state["_fast"] = None  # memory views into numpy arrays do not pickle; rebuilt on first use
+        return state
+
+    def _buffer(self) -> tuple:
+        """``(state_in, force_in, state_out, evaluate)``: numpy arrays bound to the step function.
+
+        Evaluating through CasADi's function buffer costs about 2 us against about 40 us for
+        ``Function.call`` (which converts every argument to a ``DM``).
+        """
+        if self._fast is None:
+            x, u, out = np.zeros(4), np.zeros(1), np.zeros(4)
+            buffer, evaluate = self._step_fn.buffer()
+            buffer.set_arg(0, memoryview(x))
+            buffer.set_arg(1, memoryview(u))
+            buffer.set_res(0, memoryview(out))
+            self._fast = (x, u, out, evaluate, buffer)
+        return self._fast
 
     def reset(self, theta_rad: float | None = None, theta_dot_rad_s: float = 0.0) -> np.ndarray:
         """Put the cart at ``x = 0`` at rest and the pole at ``theta_rad`` (default: the params').
@@ -257,10 +278,13 @@ class CartPole:
         The force is validated (a finite single number) and clipped, the step integrated, then
         ``theta`` wrapped and ``theta_dot`` capped; the reward is that of the reached state.
         """
-        nxt = self._step_fn.call([self.state, _check_force(force_n)])[0].elements()
-        self.state = np.array(nxt)
+        x, u, out, evaluate, _ = self._buffer()
+        x[:] = self.state
+        u[0] = _check_force(force_n)
+        evaluate()
+        self.state = out.copy()
         self.steps += 1
-        theta, theta_dot = nxt[2], nxt[3]
+        theta, theta_dot = float(out[2]), float(out[3])
         return theta, theta_dot, -(theta * theta + 0.1 * theta_dot * theta_dot)
 
     def noisy_force(self, force_n: object, rng: np.random.Generator | None) -> float:

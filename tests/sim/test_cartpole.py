@@ -225,3 +225,22 @@ def test_changed_params_change_the_dynamics():
     base = CartPole().episode_reward(np.full(100, 100.0))
     longer = CartPole(CartPoleParams(pole_length_m=2.0)).episode_reward(np.full(100, 100.0))
     assert base != pytest.approx(longer, abs=1e-3)
+
+
+def test_fast_step_equals_the_casadi_function_and_survives_pickling(params):
+    import pickle
+
+    pole = CartPole(params)
+    rng = np.random.default_rng(0)
+    for force in rng.uniform(-150, 150, 50):
+        before = pole.state.copy()
+        theta, theta_dot, _ = pole.step(force)
+        expected = np.array(pole.step_function(before, force)).ravel()
+        np.testing.assert_array_equal(pole.state, expected)  # the buffer evaluates the same function
+        assert (theta, theta_dot) == (expected[2], expected[3])
+    copy = pickle.loads(pickle.dumps(pole))  # mid-episode, buffers in use
+    a, b = pole.step(10.0), copy.step(10.0)
+    assert a == b
+    state = pole.state
+    pole.step(0.0)
+    assert state is not pole.state  # every step returns a new state array, never the shared buffer
