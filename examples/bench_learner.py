@@ -9,7 +9,8 @@ Variants:
 * ``qreason-plain``: the same without landmark discovery (the loop of the executor issue);
 * ``qreason-uniform``: the plain loop with the plan chosen uniformly among all plans up to depth 12;
 * ``paper-literal``: observed transitions only, a uniform choice among all plans up to depth 12,
-  no landmark discovery (``--transitions observed --plan-choice uniform --no-landmarks``);
+  no landmark discovery, exactly 3 experimentation episodes (``--transitions observed
+  --plan-choice uniform --no-landmarks --max-experimentation 3``);
 * ``qreason-noise20``: the default with 20 N Gaussian force noise and a 0.05 switching margin
   (``--plant force_noise_n=20 --switch-margin 0.05``); ``qreason-plain-noise20`` without landmarks.
 
@@ -32,7 +33,8 @@ VARIANTS = {
     "qreason": {"transitions": "hypotheses", "plan_choice": "shortest", "landmarks": True},
     "qreason-plain": {"transitions": "hypotheses", "plan_choice": "shortest", "landmarks": False},
     "qreason-uniform": {"transitions": "hypotheses", "plan_choice": "uniform", "landmarks": False},
-    "paper-literal": {"transitions": "observed", "plan_choice": "uniform", "landmarks": False},
+    "paper-literal": {"transitions": "observed", "plan_choice": "uniform", "landmarks": False,
+                      "max_experimentation": 3},
     "qreason-noise20": {"transitions": "hypotheses", "plan_choice": "shortest", "landmarks": True,
                         "plant": {"force_noise_n": 20.0}, "margin": 0.05},
     "qreason-plain-noise20": {"transitions": "hypotheses", "plan_choice": "shortest", "landmarks": False,
@@ -48,7 +50,7 @@ def one_run(variant: str, seed: int, episodes: int) -> dict:
 
     cfg = VARIANTS[variant]
     settings = LearnerSettings(seed=seed, transitions=cfg["transitions"], discover_landmarks=cfg["landmarks"],
-                               switch_margin=cfg.get("margin", 0.0))
+                               switch_margin=cfg.get("margin", 0.0), max_experimentation=cfg.get("max_experimentation"))
     settings = replace(settings, execution=replace(settings.execution, plan_choice=cfg["plan_choice"]))
     plant = cfg.get("plant")
     learner = Learner(cartpole_task(CartPoleParams(**plant)) if plant else cartpole_task(), settings)

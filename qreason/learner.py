@@ -69,6 +69,13 @@ class LearnerSettings:
     :param drop_switch_samples: leave out every sample whose acceleration straddles a control
         switch (``u_{k-1} != u_k``): its averaged control is not the one that produced it (on a
         plant whose acceleration follows the current control alone, e.g. Pendulum-v1).
+    :param max_experimentation: experiment on, one random episode at a time up to this many in
+        all, while a region boundary of the induced model lies in a gap of the labelled samples
+        wider than ``support_gap`` (the tree put it where no sample says where the constraint
+        changes); equal to ``experimentation``: never more; ``None``: 6, or ``experimentation`` if
+        that is more.
+    :param support_gap: the widest such gap still counted as support (units of the conditional
+        variable; radians for angles).
     """
 
     seed: int = 0
@@ -83,12 +90,19 @@ class LearnerSettings:
     max_tree_samples: int | None = 12000
     refit_agreement: float | None = 0.98
     drop_switch_samples: bool = False
+    max_experimentation: int | None = None
+    support_gap: float = math.radians(20.0)
 
     def __post_init__(self) -> None:
         if self.transitions not in TRANSITION_MODES:
             raise InputError(f"transitions must be one of {TRANSITION_MODES}, got {self.transitions!r}")
         if self.experimentation < 1:
             raise InputError("at least one experimentation episode is needed to induce a model")
+        if self.max_experimentation is None:
+            object.__setattr__(self, "max_experimentation", max(6, self.experimentation))
+        if self.max_experimentation < self.experimentation:
+            raise InputError(f"max_experimentation ({self.max_experimentation}) must be at least experimentation "
+                             f"({self.experimentation})")
         if self.execution.plan_choice not in ("shortest", "uniform"):
             raise InputError(f"plan choice must be shortest or uniform, got {self.execution.plan_choice!r}")
         if self.execution.depth < 1:
@@ -228,6 +242,8 @@ class Learner:
             self._learn_switch(trace, used_preferred)
         if self.episode >= self.experiment_episodes:
             self.refine()
+            if self.episode == self.experiment_episodes and self._needs_more_experiments():
+                self.experiment_episodes += 1
         summary = EpisodeSummary(
             episode=self.episode,
             kind=trace.kind,
@@ -239,6 +255,17 @@ class Learner:
         )
         self.summaries.append(summary)
         return summary
+
+    def _needs_more_experiments(self) -> bool:
+        """Whether the model just induced from the experiments has a boundary the samples do not support."""
+        if self.transferred_from is not None or self.episode >= (self.settings.max_experimentation or 0):
+            return False
+        assert self.induction is not None
+        loose = [(n, b, g) for n, b, g in self.induction.boundary_support() if g > self.settings.support_gap]
+        for name, bound, gap in loose:
+            log.info("experimenting once more: the boundary %s = %.4g lies in a gap of %.4g without samples",
+                     name, bound, gap)
+        return bool(loose)
 
     def _experiment(self) -> EpisodeTrace:
         """One episode of random forces held for random durations."""

@@ -170,6 +170,33 @@ class Induction:
         hits, total = _agreement(model, self.samples, self.labels, self.classes, self.settings)
         return hits / total if total else math.nan
 
+    def boundary_support(self) -> list[tuple[str, float, float]]:
+        """``(variable, boundary, gap)`` for every region boundary of the model.
+
+        ``gap`` is the width of the stretch without labelled samples that the boundary lies in:
+        the distance from the nearest labelled sample below it to the nearest above (the short
+        way round for a circular variable). A boundary in a wide gap was placed by the tree in
+        the middle of nowhere; the data do not say where the constraint changes.
+        """
+        out = []
+        labelled = self.labels >= 0
+        for name in self.model.relevant:
+            x = np.asarray(self.samples[name], dtype=float)[labelled]
+            period = self.settings.circular.get(name)
+            if period is not None:
+                x = wrap(x, period)
+            x = np.sort(x)
+            for b in self.model.boundaries(name):
+                below, above = x[x < b], x[x >= b]
+                if period is not None:
+                    lo = below[-1] if len(below) else (x[-1] - period if len(x) else -math.inf)
+                    hi = above[0] if len(above) else (x[0] + period if len(x) else math.inf)
+                else:
+                    lo = below[-1] if len(below) else -math.inf
+                    hi = above[0] if len(above) else math.inf
+                out.append((name, float(b), float(hi - lo)))
+        return out
+
     def relearned(self, rng: np.random.Generator | None = None) -> Induction:
         """The regions learned again from every label (the samples' labels unchanged)."""
         return _from_labels(self.samples, self.settings, self.derivatives, self.labels, self.classes, rng)

@@ -109,3 +109,34 @@ def test_state_round_trip_continues_identically():
     b = Learner.from_state(cartpole_task(), _train(2, 3).state())
     b.run_episode()
     assert [s.reward for s in a.summaries] == [s.reward for s in b.summaries]
+
+
+def test_experiments_on_while_a_region_boundary_is_unsupported():
+    """Seed 13 with 20 N force noise: three random episodes never lift the pole above -80 deg on one
+    side, so the tree puts the Q+/Q- boundary at -9 deg, in a 159 deg gap without samples. The
+    learner experiments once more, the boundary lands near -90 deg and the first planned episode
+    balances; held to three experiments it does not."""
+    from sim.cartpole import CartPoleParams
+
+    task = cartpole_task(CartPoleParams(force_noise_n=20.0))
+    adaptive = Learner(task, LearnerSettings(seed=13))
+    fixed = Learner(task, LearnerSettings(seed=13, max_experimentation=3))
+    for _ in range(5):
+        adaptive.run_episode()
+        fixed.run_episode()
+    assert [s.kind for s in adaptive.summaries] == ["experiment"] * 4 + ["planned"]
+    assert adaptive.experiment_episodes == 4
+    assert all(gap <= math.radians(20) for _, _, gap in adaptive.induction.boundary_support())
+    assert min(abs(math.degrees(b) + 90) for b in adaptive.model.boundaries("theta")) < 5
+    assert adaptive.summaries[-1].balanced
+    assert [s.kind for s in fixed.summaries] == ["experiment"] * 3 + ["planned"] * 2
+    assert not any(s.balanced for s in fixed.summaries)
+
+
+def test_max_experimentation_must_cover_the_experimentation():
+    from qreason.errors import InputError
+
+    with pytest.raises(InputError, match="max_experimentation"):
+        LearnerSettings(experimentation=4, max_experimentation=3)
+    assert LearnerSettings(experimentation=8).max_experimentation == 8
+    assert LearnerSettings().max_experimentation == 6

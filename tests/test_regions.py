@@ -183,6 +183,21 @@ def test_agreement_checks_a_model_against_samples_it_was_not_learned_from():
     assert relearned.model.to_text() == flipped.model.to_text()  # the labels' own regions again
 
 
+def test_boundary_support_measures_the_gap_a_boundary_lies_in():
+    settings = make_settings(["F"], ["y"], ["theta", "w"], ["theta"])
+    dense = induce_full(_pendulum_like(0.0, n=3000, seed=1), settings)
+    assert len(dense.boundary_support()) == 2
+    assert all(name == "theta" and gap < math.radians(2) for name, _, gap in dense.boundary_support())
+    samples = _pendulum_like(0.0, n=3000, seed=1)
+    theta = samples["theta"]
+    hole = (theta > math.radians(-150)) & (theta < math.radians(-30))  # nothing seen around -90 deg
+    sparse = induce_full(samples.take(np.flatnonzero(~hole)), settings)
+    support = {round(math.degrees(b)): gap for _, b, gap in sparse.boundary_support()}
+    inside = [gap for b, gap in support.items() if -150 < b < -30]
+    assert len(inside) == 1 and math.degrees(inside[0]) == pytest.approx(120, abs=2)  # the hole's width
+    assert all(gap < math.radians(2) for b, gap in support.items() if not -150 < b < -30)
+
+
 def test_bad_input():
     s = _pendulum_like(0.0, n=200)
     with pytest.raises(InputError, match="too few samples"):

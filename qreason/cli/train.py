@@ -27,6 +27,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--episodes", type=int, default=None,
                    help="episodes in all, experimentation included (60; with --resume: the run's own)")
     p.add_argument("--experimentation", type=int, default=3, help="random experimentation episodes first (3)")
+    p.add_argument("--max-experimentation", type=int, default=None, metavar="N",
+                   help="experiment on (one episode at a time, up to N in all) while a region boundary of the "
+                   "induced model lies in a gap of the samples wider than 20 deg (default: 6, or --experimentation if "
+                   "more; = --experimentation: never)")
     p.add_argument("--depth", type=int, default=12, help="plans have 1..DEPTH steps (12)")
     p.add_argument("--seed", type=int, default=0, help="seed of every random choice (0)")
     p.add_argument("--out", default=None, metavar="DIR", help="run folder (default: runs/<domain>-seed<S>)")
@@ -64,6 +68,9 @@ def _settings(args: argparse.Namespace):
         raise InputError(f"--episodes must be >= 1, got {args.episodes}")
     if args.experimentation < 1:
         raise InputError(f"--experimentation must be >= 1, got {args.experimentation}")
+    if args.max_experimentation is not None and args.max_experimentation < args.experimentation:
+        raise InputError(f"--max-experimentation ({args.max_experimentation}) must be at least --experimentation "
+                         f"({args.experimentation})")
     if args.depth < 1:
         raise InputError(f"--depth must be >= 1, got {args.depth}")
     if args.seed < 0:
@@ -71,7 +78,7 @@ def _settings(args: argparse.Namespace):
     execution = ExecutionSettings(depth=args.depth, plan_choice=args.plan_choice)
     return LearnerSettings(seed=args.seed, experimentation=args.experimentation, transitions=args.transitions,
                            execution=execution, rules_dir=args.rules, discover_landmarks=not args.no_landmarks,
-                           switch_margin=args.switch_margin)
+                           switch_margin=args.switch_margin, max_experimentation=args.max_experimentation)
 
 
 def run(args: argparse.Namespace) -> int:
