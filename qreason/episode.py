@@ -52,6 +52,10 @@ class ExecutionSettings:
     :param bar_creeping: also bar every *creeping* transition, a position entering a landmark
         while its velocity stays zero (``interval/zero -> landmark/zero``): observed when the
         system drifts into a band, it cannot be executed on purpose. Soft, like every bar.
+    :param capture: a step into the goal that passes the goal state (a position moves on) but
+        stays inside the goal's hold band (the task's ``hold_exit``) counts as reaching the goal:
+        a swing a little too fast is then held and braked back, instead of failing its last step
+        and being re-planned (often the long way round). A swing that stops short is not captured.
     """
 
     depth: int = 12
@@ -62,6 +66,7 @@ class ExecutionSettings:
     max_time_s: float = 20.0
     bars_last: str = "episode"
     bar_creeping: bool = False
+    capture: bool = True
 
     def __post_init__(self) -> None:
         if self.bars_last not in ("episode", "next_step"):
@@ -216,6 +221,7 @@ def run_planned_episode(
     u = np.array([c.neutral for c in controls_spec], dtype=float)
     goal_name = space.locate([domain.goal[n] for n in names]).name
     hold = goal_hold(task)
+    capture = dict(task.hold_exit) if settings.capture else {}
     trace = EpisodeTrace(u_all, obs_all, rewards)
     barred: set[Pair] = set()
     creeping = creeping_transitions(space) if settings.bar_creeping else set()
@@ -332,6 +338,13 @@ def run_planned_episode(
                     if idx == len(plan.states) - 1:
                         record.outcome, record.reached = "goal", idx  # type: ignore[union-attr]
                         plan, holding = None, True
+                elif state != plan.states[idx] and plan.states[idx + 1] == goal_name and capture and all(
+                    _distance(space, n, float(nxt[names.index(n)]), domain.goal[n]) <= lim
+                    for n, lim in capture.items()
+                ) and _moved_on(space, plan.states[idx], state):
+                    # passed the goal state (too fast) but inside its hold band: reached; the hold brakes it back
+                    record.outcome, record.reached = "goal", len(plan.states) - 1  # type: ignore[union-attr]
+                    plan, holding = None, True
                 elif state != plan.states[idx]:
                     fail(t, "failed", state, nxt)
                     new_plan(state, t + 1)
@@ -364,6 +377,13 @@ def creeping_transitions(space: StateSpace) -> set[Pair]:
                     values[i] = b
                     out.add((state.name, QualitativeState(tuple(values)).name))
     return out
+
+
+def _moved_on(space: StateSpace, src: str, dst: str) -> bool:
+    """Whether some position has a different value in ``dst`` than in ``src`` (not stopped short)."""
+    a, b = space.parse_state(src), space.parse_state(dst)
+    positions = {x for x, y in space.derivatives if y in space.names}  # theta, not theta_dot
+    return any(x != y for name, x, y in zip(space.names, a.values, b.values, strict=True) if name in positions)
 
 
 def _adjacent(space: StateSpace, a: QualitativeState, b: QualitativeState) -> bool:

@@ -76,6 +76,12 @@ class LearnerSettings:
         that is more.
     :param support_gap: the widest such gap still counted as support (units of the conditional
         variable; radians for angles).
+    :param alternate_experiments: an experimentation episode whose random schedule would start
+        pushing the same way as the previous one's is mirrored about the neutral control (as
+        likely, and it starts the other way): the departures from the start state both ways are
+        observed, and so are both sides of a symmetric system. Without it, seed 9 under 20 N noise
+        pushed right first in all three experiments, and every plan had to begin with a swing the
+        other way and back.
     """
 
     seed: int = 0
@@ -92,6 +98,7 @@ class LearnerSettings:
     drop_switch_samples: bool = False
     max_experimentation: int | None = None
     support_gap: float = math.radians(20.0)
+    alternate_experiments: bool = True
 
     def __post_init__(self) -> None:
         if self.transitions not in TRANSITION_MODES:
@@ -275,10 +282,16 @@ class Learner:
         plant = self._plant
         obs = [np.asarray(plant.reset(self.rng), dtype=float)]
         forces = np.empty((steps, len(limits)))
+        previous = [t.controls[0] for t in self.traces if t.kind == "experiment"][-1:]
         for j, (lo, hi) in enumerate(limits):
             scale = max(abs(lo), abs(hi))
             f, _ = random_schedule(self.rng, 1, steps, domain.dt_s, scale, self.task.experiment_hold_s)
-            forces[:, j] = np.clip(f[0], lo, hi)
+            schedule = f[0]
+            neutral = domain.controls[j].neutral
+            if (self.settings.alternate_experiments and previous
+                    and np.sign(schedule[0] - neutral) == np.sign(previous[0][j] - neutral)):
+                schedule = 2 * neutral - schedule  # mirrored: as likely, and it starts the other way
+            forces[:, j] = np.clip(schedule, lo, hi)
         rewards = np.empty(steps)
         for t in range(steps):
             nxt, rewards[t] = plant.step(forces[t])
@@ -391,9 +404,23 @@ class Learner:
         known = self._preferred_key
         if known is None or known[0] is not self.remembered or known[1] != self.space:
             path = executed_path(self.space, self.task.domain, self.remembered)
-            self._preferred = path[0] if path is not None else None
+            self._preferred = self._straight_into_goal(path[0]) if path is not None else None
             self._preferred_key = (self.remembered, self.space)
         return self._preferred
+
+    def _straight_into_goal(self, states: list[str]) -> list[str]:
+        """``states`` cut short at the first state with a usable transition straight into the goal.
+
+        The way an episode went often dawdles before the goal (it came to rest just below it and
+        crept in); a remembered plan that asks for the dawdle counts every straight arrival as a
+        failed step, and the bisection tuning on it learns nothing.
+        """
+        goal = states[-1]
+        edges = self.planner().knowledge(goal).edges
+        for k, state in enumerate(states[:-2]):
+            if (state, goal) in edges:
+                return [*states[: k + 1], goal]
+        return states
 
     def _learn_switch(self, trace: EpisodeTrace, used_preferred: bool) -> None:
         """Discover a switching landmark where a plan turned short, or tune the one there is."""
@@ -401,7 +428,10 @@ class Learner:
         if self.switches:
             sw = self.switches[0]
             first = trace.plans[0] if trace.plans else None
-            passed = bool(used_preferred and first is not None and first.candidates == 0 and first.outcome == "goal")
+            caught = (first is not None and self._overshot_goal(first) and len(trace.plans) > 1
+                      and trace.plans[1].outcome == "goal" and len(trace.plans[1].plan.get("states", [])) == 2)
+            passed = bool(used_preferred and first is not None and first.candidates == 0
+                          and (first.outcome == "goal" or caught))
             if used_preferred:
                 sw.tuner.record(self._trial_u, passed)
                 log.info("switch %s at u=%.3f: %s", sw.variable, self._trial_u, "passed" if passed else "failed")
@@ -438,8 +468,34 @@ class Learner:
             self.switches = []
             self.remembered = trace
 
+    def _overshot_goal(self, record: PlanRecord) -> bool:
+        """Whether ``record``'s one failed step was the last, into a neighbour of the goal.
+
+        The swing arrived next to the goal instead of in it: with more speed than the goal's band
+        allows (``0/pos`` instead of ``0/zero``), or at rest just short of it; when the next
+        plan, one step, catches it, the swing-up reached the goal and the switching point the
+        bisection tunes did not fail.
+        """
+        states = record.plan.get("states", [])
+        if record.outcome != "failed" or record.failed is None or record.failed_into is None or len(states) < 2:
+            return False
+        if record.failed != (states[-2], states[-1]) or self.space is None:
+            return False
+        try:
+            into, goal = self.space.parse_state(record.failed_into), self.space.parse_state(states[-1])
+        except InputError:
+            return False
+        return all(x == y or y in qs.neighbours(x) for qs, x, y in zip(self.space.spaces, into.values, goal.values,
+                                                                      strict=True))
+
     def _turned_short(self, record: PlanRecord) -> SwitchingLandmark | None:
-        """A switching landmark if ``record`` failed because the motion turned short of its landmark."""
+        """A switching landmark if ``record`` failed because the motion turned short of its landmark.
+
+        Only ``interval -> landmark`` ending at ``interval/zero`` counts: the swing stopped inside
+        the interval, and the plan that then worked turns there. (A swing that turns within a
+        landmark's band leaves a plan that asks to reach the landmark; a switching point below it
+        would not change what the executor does, so nothing is split.)
+        """
         if record.failed is None or record.failed_into is None or record.failed_values is None:
             return None
         space = self.space
@@ -453,10 +509,10 @@ class Learner:
             if chain_pos not in names or chain_vel not in names:
                 continue
             i, j = names.index(chain_pos), names.index(chain_vel)
+            if into.values[j].sign != "zero":
+                continue
             interval, aimed = src.values[i], dst.values[i]
             if interval.is_point or not aimed.is_point or into.values[i] != interval:
-                continue
-            if into.values[j].sign != "zero":
                 continue
             turn = record.failed_values[i]
             far_end = interval.lo if abs(aimed.lo - interval.hi) < abs(aimed.lo - interval.lo) else interval.hi

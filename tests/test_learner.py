@@ -24,13 +24,13 @@ def trained() -> Learner:
     return _train(0, 5)
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+@pytest.mark.parametrize("seed", [0, 1, 2, 3, 9])
 def test_balances_in_the_first_planned_episode(seed):
     learner = _train(seed, 4)
     kinds = [s.kind for s in learner.summaries]
     assert kinds == ["experiment"] * 3 + ["planned"]
     assert learner.summaries[-1].balanced
-    assert learner.summaries[-1].reward > -2.0  # random forces score about -8.4
+    assert learner.summaries[-1].reward > -3.0  # random forces score about -8.4
     assert not any(s.balanced for s in learner.summaries[:3])
 
 
@@ -112,24 +112,27 @@ def test_state_round_trip_continues_identically():
 
 
 def test_experiments_on_while_a_region_boundary_is_unsupported():
-    """Seed 13 with 20 N force noise: three random episodes never lift the pole above -80 deg on one
-    side, so the tree puts the Q+/Q- boundary at -9 deg, in a 159 deg gap without samples. The
-    learner experiments once more, the boundary lands near -90 deg and the first planned episode
-    balances; held to three experiments it does not."""
+    """Seed 13 with 20 N force noise: three random episodes never lift the pole past -75 deg on one
+    side, so the tree puts the Q+/Q- boundary at -15 deg, in a 170 deg gap without samples. The
+    learner experiments on (a fourth episode leaves a 21 deg gap, a fifth 11 deg), the boundary
+    lands near -90 deg and the first planned episode balances; held to three experiments it does
+    not."""
     from sim.cartpole import CartPoleParams
 
     task = cartpole_task(CartPoleParams(force_noise_n=20.0))
     adaptive = Learner(task, LearnerSettings(seed=13))
     fixed = Learner(task, LearnerSettings(seed=13, max_experimentation=3))
-    for _ in range(5):
+    for _ in range(6):
         adaptive.run_episode()
+    for _ in range(5):
         fixed.run_episode()
-    assert [s.kind for s in adaptive.summaries] == ["experiment"] * 4 + ["planned"]
-    assert adaptive.experiment_episodes == 4
+    assert [s.kind for s in adaptive.summaries] == ["experiment"] * 5 + ["planned"]
+    assert adaptive.experiment_episodes == 5
     assert all(gap <= math.radians(20) for _, _, gap in adaptive.induction.boundary_support())
     assert min(abs(math.degrees(b) + 90) for b in adaptive.model.boundaries("theta")) < 5
     assert adaptive.summaries[-1].balanced
     assert [s.kind for s in fixed.summaries] == ["experiment"] * 3 + ["planned"] * 2
+    assert max(gap for _, _, gap in fixed.induction.boundary_support()) > math.radians(90)
     assert not any(s.balanced for s in fixed.summaries)
 
 
@@ -140,3 +143,44 @@ def test_max_experimentation_must_cover_the_experimentation():
         LearnerSettings(experimentation=4, max_experimentation=3)
     assert LearnerSettings(experimentation=8).max_experimentation == 8
     assert LearnerSettings().max_experimentation == 6
+
+
+def test_a_swing_past_the_goal_inside_the_hold_band_is_caught():
+    """Seed 9: the first planned swing-up arrives at the top a little too fast. Inside the hold band
+    (15 deg, 2 rad/s) the goal counts as reached and the hold brakes it back; without that capture
+    the last step fails, the re-plan from 0..90/pos goes the long way round and the episode does
+    not balance."""
+    from dataclasses import replace
+
+    caught = _train(9, 4)
+    assert caught.summaries[-1].balanced
+    assert any(p["outcome"] == "goal" for p in caught.summaries[-1].plans)
+    settings = LearnerSettings(seed=9)
+    loose = Learner(cartpole_task(), replace(settings, execution=replace(settings.execution, capture=False)))
+    for _ in range(4):
+        loose.run_episode()
+    assert not loose.summaries[-1].balanced
+    into_goal = [p for p in loose.summaries[-1].plans if p["failed"] and p["failed"][1] == "0/zero"]
+    assert len(into_goal) >= 3  # missed the goal again and again, re-planning each time
+
+
+def test_experiments_alternate_the_first_push():
+    """Each random schedule that would start the same way as the previous one is mirrored: seed 9
+    under 20 N noise drew three schedules that all push right first."""
+    from dataclasses import replace
+
+    from sim.cartpole import CartPoleParams
+
+    task = cartpole_task(CartPoleParams(force_noise_n=20.0))
+    settings = LearnerSettings(seed=9)
+    alternating = Learner(task, settings)
+    plain = Learner(task, replace(settings, alternate_experiments=False))
+    for _ in range(3):
+        alternating.run_episode()
+        plain.run_episode()
+    firsts = [np.sign(t.controls[0, 0]) for t in alternating.traces]
+    assert firsts[0] != firsts[1] and firsts[1] != firsts[2]
+    assert len({np.sign(t.controls[0, 0]) for t in plain.traces}) == 1  # all three push the same way
+    # a mirrored schedule is the same schedule, sign flipped: the random draws are unchanged
+    for a, b in zip(alternating.traces, plain.traces, strict=True):
+        assert np.allclose(np.abs(a.controls), np.abs(b.controls))

@@ -137,3 +137,32 @@ def test_tuning_reaches_near_optimal_reward_without_using_rewards():
     late = [s.reward for s in learner.summaries[-3:]]
     assert np.mean(late) > -1.45  # the plain loop scores about -1.75; the bound is about -1.40
     assert all(s.balanced for s in learner.summaries[3:])
+
+
+def test_an_overshoot_caught_at_the_goal_is_not_a_failed_step(discovered):
+    goal = "0/zero"
+    plan = discovered.preferred_plan()
+    overshoot = PlanRecord(0, {"states": plan}, "failed", (plan[-2], goal), failed_into="0/pos",
+                           failed_values=[0.0, 0.5])
+    assert discovered._overshot_goal(overshoot)
+    short = PlanRecord(0, {"states": plan}, "failed", (plan[-2], goal), failed_into=plan[-2].split("/")[0] + "/zero",
+                       failed_values=[-0.3, 0.0])
+    assert discovered._overshot_goal(short)  # at rest just short of the goal: caught by one more step
+    away = next(v.label for v in discovered.space.space("theta").values() if v.is_point and v.lo > 1.0)  # ~90 deg
+    fell = PlanRecord(0, {"states": plan}, "failed", (plan[-2], goal), failed_into=f"{away}/pos",
+                      failed_values=[1.5, 0.5])
+    elsewhere = PlanRecord(0, {"states": plan}, "failed", (plan[1], plan[2]), failed_into="0/pos",
+                           failed_values=[0.0, 0.5])
+    assert not discovered._overshot_goal(fell)  # fell back, far from the goal
+    assert not discovered._overshot_goal(elsewhere)  # not the last step
+    assert not discovered._overshot_goal(PlanRecord(0, {"states": plan}, "goal"))
+
+
+def test_the_remembered_plan_goes_straight_into_the_goal(discovered):
+    plan = discovered.preferred_plan()
+    goal = plan[-1]
+    edges = discovered.planner().knowledge(goal).edges
+    assert (plan[-2], goal) in edges
+    assert not any((s, goal) in edges for s in plan[:-2])  # cut at the first state with a way in
+    dawdle = [*plan[:-1], plan[-2].split("/")[0] + "/zero", goal]
+    assert discovered._straight_into_goal(dawdle) == plan
