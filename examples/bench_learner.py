@@ -9,8 +9,9 @@ Variants:
 * ``qreason-plain``: the same without landmark discovery (the loop of the executor issue);
 * ``qreason-uniform``: the plain loop with the plan chosen uniformly among all plans up to depth 12;
 * ``paper-literal``: observed transitions only, a uniform choice among all plans up to depth 12,
-  no landmark discovery, exactly 3 experimentation episodes (``--transitions observed
-  --plan-choice uniform --no-landmarks --max-experimentation 3``);
+  no landmark discovery, exactly 3 experimentation episodes, each a fresh random schedule
+  (``--transitions observed --plan-choice uniform --no-landmarks --max-experimentation 3
+  --no-alternate``);
 * ``qreason-noise20``: the default with 20 N Gaussian force noise and a 0.05 switching margin
   (``--plant force_noise_n=20 --switch-margin 0.05``); ``qreason-plain-noise20`` without landmarks.
 
@@ -34,7 +35,7 @@ VARIANTS = {
     "qreason-plain": {"transitions": "hypotheses", "plan_choice": "shortest", "landmarks": False},
     "qreason-uniform": {"transitions": "hypotheses", "plan_choice": "uniform", "landmarks": False},
     "paper-literal": {"transitions": "observed", "plan_choice": "uniform", "landmarks": False,
-                      "max_experimentation": 3},
+                      "max_experimentation": 3, "alternate": False},
     "qreason-noise20": {"transitions": "hypotheses", "plan_choice": "shortest", "landmarks": True,
                         "plant": {"force_noise_n": 20.0}, "margin": 0.05},
     "qreason-plain-noise20": {"transitions": "hypotheses", "plan_choice": "shortest", "landmarks": False,
@@ -50,7 +51,8 @@ def one_run(variant: str, seed: int, episodes: int) -> dict:
 
     cfg = VARIANTS[variant]
     settings = LearnerSettings(seed=seed, transitions=cfg["transitions"], discover_landmarks=cfg["landmarks"],
-                               switch_margin=cfg.get("margin", 0.0), max_experimentation=cfg.get("max_experimentation"))
+                               switch_margin=cfg.get("margin", 0.0), max_experimentation=cfg.get("max_experimentation"),
+                               alternate_experiments=cfg.get("alternate", True))
     settings = replace(settings, execution=replace(settings.execution, plan_choice=cfg["plan_choice"]))
     plant = cfg.get("plant")
     learner = Learner(cartpole_task(CartPoleParams(**plant)) if plant else cartpole_task(), settings)

@@ -9,7 +9,7 @@ optimal-control bound) and a Markdown table.
 Algorithms: ``qualitative`` (the default qreason loop, with landmark discovery),
 ``qualitative-plain`` (without it), ``literal`` (the paper's variant: observed transitions
 only, a uniform choice among all plans, no landmark discovery, exactly 3 experimentation
-episodes) and ``ddpg`` (stable-baselines3, see :mod:`qreason.baselines.ddpg`).
+episodes of fresh random schedules) and ``ddpg`` (stable-baselines3, see :mod:`qreason.baselines.ddpg`).
 """
 
 from __future__ import annotations
@@ -48,7 +48,7 @@ def _qualitative(seed: int, episodes: int, variant: str) -> dict[str, Any]:
         settings = replace(settings, discover_landmarks=False)
     elif variant == "literal":
         settings = replace(settings, discover_landmarks=False, transitions="observed", max_experimentation=3,
-                           execution=replace(settings.execution, plan_choice="uniform"))
+                           alternate_experiments=False, execution=replace(settings.execution, plan_choice="uniform"))
     learner = Learner(cartpole_task(), settings)
     for _ in range(episodes):
         learner.run_episode()

@@ -31,6 +31,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="experiment on (one episode at a time, up to N in all) while a region boundary of the "
                    "induced model lies in a gap of the samples wider than 20 deg (default: 6, or --experimentation if "
                    "more; = --experimentation: never)")
+    p.add_argument("--no-alternate", action="store_true",
+                   help="experiments are fresh random schedules; by default one that would start pushing the "
+                   "same way as the previous experiment is mirrored")
     p.add_argument("--depth", type=int, default=12, help="plans have 1..DEPTH steps (12)")
     p.add_argument("--seed", type=int, default=0, help="seed of every random choice (0)")
     p.add_argument("--out", default=None, metavar="DIR", help="run folder (default: runs/<domain>-seed<S>)")
@@ -78,7 +81,8 @@ def _settings(args: argparse.Namespace):
     execution = ExecutionSettings(depth=args.depth, plan_choice=args.plan_choice)
     return LearnerSettings(seed=args.seed, experimentation=args.experimentation, transitions=args.transitions,
                            execution=execution, rules_dir=args.rules, discover_landmarks=not args.no_landmarks,
-                           switch_margin=args.switch_margin, max_experimentation=args.max_experimentation)
+                           switch_margin=args.switch_margin, max_experimentation=args.max_experimentation,
+                           alternate_experiments=not args.no_alternate)
 
 
 def run(args: argparse.Namespace) -> int:
