@@ -35,7 +35,7 @@ from qreason.planner import Planner, situation_facts
 from qreason.regions import Induction, TreeOptions, induce_full, make_settings
 from qreason.samples import Samples, random_schedule, samples_from_positions
 from qreason.statespace import StateSpace
-from qreason.switching import Bisection, SwitchingLandmark
+from qreason.switching import SwitchingLandmark, straight_into_goal, trial_passed, turned_short
 from qreason.task import Task
 from qreason.transitions import TransitionTable
 
@@ -404,34 +404,17 @@ class Learner:
         known = self._preferred_key
         if known is None or known[0] is not self.remembered or known[1] != self.space:
             path = executed_path(self.space, self.task.domain, self.remembered)
-            self._preferred = self._straight_into_goal(path[0]) if path is not None else None
+            self._preferred = (straight_into_goal(path[0], self.planner().knowledge(path[0][-1]).edges)
+                               if path is not None else None)
             self._preferred_key = (self.remembered, self.space)
         return self._preferred
-
-    def _straight_into_goal(self, states: list[str]) -> list[str]:
-        """``states`` cut short at the first state with a usable transition straight into the goal.
-
-        The way an episode went often dawdles before the goal (it came to rest just below it and
-        crept in); a remembered plan that asks for the dawdle counts every straight arrival as a
-        failed step, and the bisection tuning on it learns nothing.
-        """
-        goal = states[-1]
-        edges = self.planner().knowledge(goal).edges
-        for k, state in enumerate(states[:-2]):
-            if (state, goal) in edges:
-                return [*states[: k + 1], goal]
-        return states
 
     def _learn_switch(self, trace: EpisodeTrace, used_preferred: bool) -> None:
         """Discover a switching landmark where a plan turned short, or tune the one there is."""
         reached = any(p.outcome == "goal" for p in trace.plans)
         if self.switches:
             sw = self.switches[0]
-            first = trace.plans[0] if trace.plans else None
-            caught = (first is not None and self._overshot_goal(first) and len(trace.plans) > 1
-                      and trace.plans[1].outcome == "goal" and len(trace.plans[1].plan.get("states", [])) == 2)
-            passed = bool(used_preferred and first is not None and first.candidates == 0
-                          and (first.outcome == "goal" or caught))
+            passed = used_preferred and self.space is not None and trial_passed(self.space, trace)
             if used_preferred:
                 sw.tuner.record(self._trial_u, passed)
                 log.info("switch %s at u=%.3f: %s", sw.variable, self._trial_u, "passed" if passed else "failed")
@@ -468,64 +451,11 @@ class Learner:
             self.switches = []
             self.remembered = trace
 
-    def _overshot_goal(self, record: PlanRecord) -> bool:
-        """Whether ``record``'s one failed step was the last, into a neighbour of the goal.
-
-        The swing arrived next to the goal instead of in it: with more speed than the goal's band
-        allows (``0/pos`` instead of ``0/zero``), or at rest just short of it; when the next
-        plan, one step, catches it, the swing-up reached the goal and the switching point the
-        bisection tunes did not fail.
-        """
-        states = record.plan.get("states", [])
-        if record.outcome != "failed" or record.failed is None or record.failed_into is None or len(states) < 2:
-            return False
-        if record.failed != (states[-2], states[-1]) or self.space is None:
-            return False
-        try:
-            into, goal = self.space.parse_state(record.failed_into), self.space.parse_state(states[-1])
-        except InputError:
-            return False
-        return all(x == y or y in qs.neighbours(x) for qs, x, y in zip(self.space.spaces, into.values, goal.values,
-                                                                      strict=True))
-
     def _turned_short(self, record: PlanRecord) -> SwitchingLandmark | None:
-        """A switching landmark if ``record`` failed because the motion turned short of its landmark.
-
-        Only ``interval -> landmark`` ending at ``interval/zero`` counts: the swing stopped inside
-        the interval, and the plan that then worked turns there. (A swing that turns within a
-        landmark's band leaves a plan that asks to reach the landmark; a switching point below it
-        would not change what the executor does, so nothing is split.)
-        """
-        if record.failed is None or record.failed_into is None or record.failed_values is None:
-            return None
-        space = self.space
-        assert space is not None
-        try:
-            src, dst, into = (space.parse_state(n) for n in (*record.failed, record.failed_into))
-        except InputError:
-            return None
-        names = list(space.names)
-        for chain_pos, chain_vel in self.task.domain.derivatives:
-            if chain_pos not in names or chain_vel not in names:
-                continue
-            i, j = names.index(chain_pos), names.index(chain_vel)
-            if into.values[j].sign != "zero":
-                continue
-            interval, aimed = src.values[i], dst.values[i]
-            if interval.is_point or not aimed.is_point or into.values[i] != interval:
-                continue
-            turn = record.failed_values[i]
-            far_end = interval.lo if abs(aimed.lo - interval.hi) < abs(aimed.lo - interval.lo) else interval.hi
-            sw = SwitchingLandmark(chain_pos, turn, far_end, aimed.lo, record.failed,
-                                   Bisection(tolerance=self.settings.switch_tolerance,
-                                             margin=self.settings.switch_margin))
-            span = abs(far_end - turn)
-            band = self.task.domain.variable(chain_pos).band
-            if span <= 4 * band:
-                return None
-            sw.tuner.bad = 1.0 - 2.0 * band / span  # keep clear of the far end's band
-            return sw
-        return None
+        """:func:`~qreason.switching.turned_short` with this run's space, domain and tuning settings."""
+        assert self.space is not None
+        return turned_short(self.space, self.task.domain, record, self.settings.switch_tolerance,
+                            self.settings.switch_margin)
 
     def _fit_fields(self) -> None:
         """The reachable-acceleration field of every chain, and the top speeds seen."""

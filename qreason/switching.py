@@ -16,9 +16,18 @@ step?* — a qualitative outcome, bracketed by a known-good and a known-bad valu
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
-__all__ = ["SwitchingLandmark", "Bisection"]
+from qreason.errors import InputError
+
+if TYPE_CHECKING:
+    from qreason.domain import Domain
+    from qreason.episode import EpisodeTrace, PlanRecord
+    from qreason.statespace import StateSpace
+
+__all__ = ["SwitchingLandmark", "Bisection", "turned_short", "caught_at_goal", "trial_passed", "straight_into_goal"]
 
 
 @dataclass
@@ -140,3 +149,99 @@ class SwitchingLandmark:
             f"short of {show(self.aimed)}; the plan that then worked pushes until here and brakes. "
             f"Switching later (towards {show(self.far_end)}) the swing-up fails; {state}."
         )
+
+
+def turned_short(space: StateSpace, domain: Domain, record: PlanRecord, tolerance: float = 0.02,
+                 margin: float = 0.0) -> SwitchingLandmark | None:
+    """A switching landmark if ``record`` failed because the motion turned short of its landmark.
+
+    Only ``interval -> landmark`` ending at ``interval/zero`` counts: the swing stopped inside the
+    interval, and the plan that then worked turns there. (A swing that turns within a landmark's
+    band leaves a plan that asks to reach the landmark; a switching point below it would not
+    change what the executor does, so nothing is split.) ``None`` too when the interval left
+    between the turn and its far end is too narrow to hold a landmark clear of both bands.
+
+    :param space: the state space the record's states are named in.
+    :param domain: the domain (its derivative chains and bands).
+    :param record: a plan's record from an episode.
+    :param tolerance: the new landmark's bisection tolerance on ``u``.
+    :param margin: its safety margin once tuned.
+    """
+    if record.failed is None or record.failed_into is None or record.failed_values is None:
+        return None
+    try:
+        src, dst, into = (space.parse_state(n) for n in (*record.failed, record.failed_into))
+    except InputError:
+        return None
+    names = list(space.names)
+    for chain_pos, chain_vel in domain.derivatives:
+        if chain_pos not in names or chain_vel not in names:
+            continue
+        i, j = names.index(chain_pos), names.index(chain_vel)
+        if into.values[j].sign != "zero":
+            continue
+        interval, aimed = src.values[i], dst.values[i]
+        if interval.is_point or not aimed.is_point or into.values[i] != interval:
+            continue
+        turn = record.failed_values[i]
+        far_end = interval.lo if abs(aimed.lo - interval.hi) < abs(aimed.lo - interval.lo) else interval.hi
+        span = abs(far_end - turn)
+        band = domain.variable(chain_pos).band
+        if span <= 4 * band:
+            return None
+        tuner = Bisection(tolerance=tolerance, margin=margin, bad=1.0 - 2.0 * band / span)  # clear of the far band
+        return SwitchingLandmark(chain_pos, turn, far_end, aimed.lo, record.failed, tuner)
+    return None
+
+
+def caught_at_goal(space: StateSpace, record: PlanRecord) -> bool:
+    """Whether ``record``'s one failed step was its last, into a neighbour of the goal.
+
+    The swing arrived next to the goal instead of in it: with more speed than the goal's band
+    allows (``0/pos`` instead of ``0/zero``), or at rest just short of it. When the next plan, one
+    step, catches it (:func:`trial_passed`), the swing-up reached the goal and the switching point
+    the bisection tunes did not fail; counting it as a failure drove the bisection the wrong way.
+    """
+    states = record.plan.get("states", [])
+    if record.outcome != "failed" or record.failed is None or record.failed_into is None or len(states) < 2:
+        return False
+    if tuple(record.failed) != (states[-2], states[-1]):
+        return False
+    try:
+        into, goal = space.parse_state(record.failed_into), space.parse_state(states[-1])
+    except InputError:
+        return False
+    return all(x == y or y in qs.neighbours(x) for qs, x, y in zip(space.spaces, into.values, goal.values,
+                                                                  strict=True))
+
+
+def trial_passed(space: StateSpace, trace: EpisodeTrace) -> bool:
+    """The bisection's outcome of an episode that followed the remembered plan: did that plan reach
+    the goal with no failed step (a last step caught at the goal by one more counts as reached)?"""
+    if not trace.plans:
+        return False
+    first = trace.plans[0]
+    if first.candidates != 0:  # not the remembered plan: the episode did not start where it does
+        return False
+    if first.outcome == "goal":
+        return True
+    following = trace.plans[1] if len(trace.plans) > 1 else None
+    return (caught_at_goal(space, first) and following is not None and following.outcome == "goal"
+            and len(following.plan.get("states", [])) == 2)
+
+
+def straight_into_goal(states: list[str], edges: Mapping[tuple[str, str], object]) -> list[str]:
+    """``states`` cut short at the first state with a usable transition straight into the goal.
+
+    The way an episode went often dawdles before the goal (it came to rest just below the top and
+    crept in); a remembered plan that asks for the dawdle counts every straight arrival as a
+    failed step, and the bisection tuning on it learns nothing.
+
+    :param states: a path, its last state the goal.
+    :param edges: the planner's usable transitions for that goal (``Knowledge.edges``).
+    """
+    goal = states[-1]
+    for k, state in enumerate(states[:-2]):
+        if (state, goal) in edges:
+            return [*states[: k + 1], goal]
+    return states

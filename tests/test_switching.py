@@ -11,7 +11,7 @@ from qreason.episode import PlanRecord
 from qreason.explain import explain
 from qreason.learner import Learner, LearnerSettings
 from qreason.planner import situation_facts
-from qreason.switching import Bisection, SwitchingLandmark
+from qreason.switching import Bisection, SwitchingLandmark, caught_at_goal, straight_into_goal
 from sim.domains import cartpole_task
 
 
@@ -144,18 +144,18 @@ def test_an_overshoot_caught_at_the_goal_is_not_a_failed_step(discovered):
     plan = discovered.preferred_plan()
     overshoot = PlanRecord(0, {"states": plan}, "failed", (plan[-2], goal), failed_into="0/pos",
                            failed_values=[0.0, 0.5])
-    assert discovered._overshot_goal(overshoot)
+    assert caught_at_goal(discovered.space, overshoot)
     short = PlanRecord(0, {"states": plan}, "failed", (plan[-2], goal), failed_into=plan[-2].split("/")[0] + "/zero",
                        failed_values=[-0.3, 0.0])
-    assert discovered._overshot_goal(short)  # at rest just short of the goal: caught by one more step
+    assert caught_at_goal(discovered.space, short)  # at rest just short of the goal: caught by one more step
     away = next(v.label for v in discovered.space.space("theta").values() if v.is_point and v.lo > 1.0)  # ~90 deg
     fell = PlanRecord(0, {"states": plan}, "failed", (plan[-2], goal), failed_into=f"{away}/pos",
                       failed_values=[1.5, 0.5])
     elsewhere = PlanRecord(0, {"states": plan}, "failed", (plan[1], plan[2]), failed_into="0/pos",
                            failed_values=[0.0, 0.5])
-    assert not discovered._overshot_goal(fell)  # fell back, far from the goal
-    assert not discovered._overshot_goal(elsewhere)  # not the last step
-    assert not discovered._overshot_goal(PlanRecord(0, {"states": plan}, "goal"))
+    assert not caught_at_goal(discovered.space, fell)  # fell back, far from the goal
+    assert not caught_at_goal(discovered.space, elsewhere)  # not the last step
+    assert not caught_at_goal(discovered.space, PlanRecord(0, {"states": plan}, "goal"))
 
 
 def test_the_remembered_plan_goes_straight_into_the_goal(discovered):
@@ -165,4 +165,4 @@ def test_the_remembered_plan_goes_straight_into_the_goal(discovered):
     assert (plan[-2], goal) in edges
     assert not any((s, goal) in edges for s in plan[:-2])  # cut at the first state with a way in
     dawdle = [*plan[:-1], plan[-2].split("/")[0] + "/zero", goal]
-    assert discovered._straight_into_goal(dawdle) == plan
+    assert straight_into_goal(dawdle, edges) == plan
