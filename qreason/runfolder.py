@@ -73,6 +73,7 @@ def summary_of(learner: Learner, wall_time_s: float, meta: dict[str, Any]) -> di
         "episode_rewards": rewards,
         "balanced": balanced,
         "kinds": [s.kind for s in learner.summaries],
+        "experimentation_episodes": learner.experiment_episodes,
         "first_balanced_episode": first,
         "wall_time_s": wall_time_s,
         "episode_wall_times_s": [s.wall_time_s for s in learner.summaries],

@@ -32,7 +32,7 @@ def test_run_folder_has_every_file(run_dir):
     summary = json.loads((run_dir / "summary.json").read_text())
     assert len(summary["episode_rewards"]) == len(summary["balanced"]) == 5
     assert summary["first_balanced_episode"] == 4  # the first planned episode
-    assert summary["seed"] == 0 and summary["wall_time_s"] > 0
+    assert summary["seed"] == 0 and summary["wall_time_s"] > 0 and summary["experimentation_episodes"] == 3
     assert "Q+(F)" in summary["model"]
     assert not [p for p in run_dir.iterdir() if p.name.startswith(".")]  # no temporary files left
 
