@@ -126,7 +126,8 @@ def main() -> None:
     if args.save:
         with open(args.save, "w") as fh:
             json.dump(results, fh)
-    print(f"cart-pole, {args.seeds} seeds x {args.episodes} episodes (3 experimentation episodes included)\n")
+    print(f"cart-pole, {args.seeds} seeds x {args.episodes} episodes (experimentation included: 3, "
+          "or more while a region boundary is unsupported)\n")
     print("\n".join(table(results, args.episodes)))
 
 
