@@ -96,6 +96,8 @@ def run(args: argparse.Namespace) -> int:
     from qreason.transfer import transfer_learner
     from sim.domains import get_task, parse_plant
 
+    if args.keep_plan and not args.init_from:
+        raise InputError("--keep-plan goes with --init-from RUN_DIR (it keeps the source run's plan)")
     if args.resume and args.init_from:
         raise InputError("--resume continues a run and --init-from starts one: give only one of them")
     if args.resume:

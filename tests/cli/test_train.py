@@ -181,8 +181,9 @@ def test_init_from_refuses_what_cannot_transfer(run_dir, tmp_path, capsys):
                  "--no-progress"]) == 2
     assert main(["train", "--init-from", str(tmp_path / "none"), "--out", str(tmp_path / "q"), "--no-progress"]) == 2
     assert main(["train", "--init-from", str(run_dir), "--resume", str(run_dir), "--no-progress"]) == 2
+    assert main(["train", "--keep-plan", "--out", str(tmp_path / "k"), "--no-progress"]) == 2
     errs = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
-    assert len(errs) == 3
+    assert len(errs) == 4 and "--keep-plan goes with --init-from" in errs[3]
     assert "does not match 'pendulum'" in errs[0] and "controls" in errs[0]
     assert "--init-from takes the folder" in errs[1]
     assert "give only one of them" in errs[2]
