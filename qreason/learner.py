@@ -100,14 +100,17 @@ class LearnerSettings:
     support_gap: float = math.radians(20.0)
     alternate_experiments: bool = True
 
+    @property
+    def experiment_limit(self) -> int:
+        """The most experimentation episodes (``max_experimentation``, or its default)."""
+        return self.max_experimentation if self.max_experimentation is not None else max(6, self.experimentation)
+
     def __post_init__(self) -> None:
         if self.transitions not in TRANSITION_MODES:
             raise InputError(f"transitions must be one of {TRANSITION_MODES}, got {self.transitions!r}")
         if self.experimentation < 1:
             raise InputError("at least one experimentation episode is needed to induce a model")
-        if self.max_experimentation is None:
-            object.__setattr__(self, "max_experimentation", max(6, self.experimentation))
-        if self.max_experimentation < self.experimentation:
+        if self.max_experimentation is not None and self.max_experimentation < self.experimentation:
             raise InputError(f"max_experimentation ({self.max_experimentation}) must be at least experimentation "
                              f"({self.experimentation})")
         if self.execution.plan_choice not in ("shortest", "uniform"):
@@ -193,6 +196,8 @@ class Learner:
         self.model_check: float | None = None  # a transferred model stands while this share of labels agree
         self.transferred_from: dict[str, Any] | None = None  # where a transferred start came from
         self.prior_traces: list[EpisodeTrace] = []  # a source run's episodes: evidence of transitions only
+        self.prior_dt_s = self.task.domain.dt_s  # their step time
+        self.dropped_switches: list[SwitchingLandmark] = []  # transferred landmarks a shorter way made needless
         self.retry_shortest = False  # next planned episode: the shortest plans first, not the remembered one
         self.shortest_retry: str | None = None  # how that try ended: "worked" or "failed"
 
@@ -210,7 +215,13 @@ class Learner:
     @classmethod
     def from_state(cls, task: Task, state: dict[str, Any]) -> Learner:
         """A learner continuing from :meth:`state` on ``task``."""
-        learner = cls(task, state["settings"])
+        settings = state["settings"]
+        for name, old in (("alternate_experiments", False), ("max_experimentation", settings.experimentation)):
+            if name not in settings.__dict__:  # a checkpoint from before the field: keep the run as it was
+                object.__setattr__(settings, name, old)
+        if "capture" not in settings.execution.__dict__:
+            object.__setattr__(settings.execution, "capture", False)
+        learner = cls(task, settings)
         learner.__dict__.update(state)
         if isinstance(learner.remembered, int):  # checkpoints before 0.2 kept an episode index
             learner.remembered = learner.traces[learner.remembered]
@@ -265,7 +276,7 @@ class Learner:
 
     def _needs_more_experiments(self) -> bool:
         """Whether the model just induced from the experiments has a boundary the samples do not support."""
-        if self.transferred_from is not None or self.episode >= (self.settings.max_experimentation or 0):
+        if self.transferred_from is not None or self.episode >= self.settings.experiment_limit:
             return False
         assert self.induction is not None
         loose = [(n, b, g) for n, b, g in self.induction.boundary_support() if g > self.settings.support_gap]
@@ -383,10 +394,10 @@ class Learner:
         domain = self.task.domain
         controls = list(domain.controls)
         evidence = self.prior_traces + self.traces
-        for trace in evidence[self._abstracted :]:
-            self.transitions.add_steps(
-                abstract_trace(self.space, trace.observations, domain.dt_s, trace.controls, controls)
-            )
+        for k in range(self._abstracted, len(evidence)):
+            trace = evidence[k]
+            dt_s = self.prior_dt_s if k < len(self.prior_traces) else domain.dt_s
+            self.transitions.add_steps(abstract_trace(self.space, trace.observations, dt_s, trace.controls, controls))
         self._abstracted = len(evidence)
 
     def _space_for(self, model: QualitativeModel) -> StateSpace:
@@ -448,6 +459,7 @@ class Learner:
         if worked and self.switches:
             log.info("a shorter way reached the goal on this plant: dropping %d switching landmark(s)",
                      len(self.switches))
+            self.dropped_switches = list(self.switches)
             self.switches = []
             self.remembered = trace
 

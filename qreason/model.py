@@ -262,7 +262,10 @@ def _bound_shift(a: float | None, b: float | None, period: float | None) -> floa
     if a is None or b is None:
         return 0.0 if a is None and b is None else math.inf
     d = abs(a - b)
-    return min(d, period - d % period) if period else d
+    if not period:
+        return d
+    r = d % period
+    return min(r, period - r)
 
 
 def model_changes(old: QualitativeModel, new: QualitativeModel, tolerance: float) -> list[str]:

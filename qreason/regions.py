@@ -157,7 +157,10 @@ class Induction:
 
     def _agrees(self, more: Samples, labels: np.ndarray, classes: list[tuple[Constraint, ...]],
                 share: float) -> bool:
-        """Whether at least ``share`` of the labelled new samples carry the model's constraints there."""
+        """Whether at least ``share`` of the labelled new samples carry the model's constraints there
+        (always, for ``share <= 0``: the caller checks the model itself)."""
+        if share <= 0:
+            return True
         hits, total = _agreement(self.model, more, labels, classes, self.settings)
         return total > 0 and hits >= share * total
 

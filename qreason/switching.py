@@ -51,6 +51,7 @@ class Bisection:
     tuning_trials: int = 0
     origin: float = 0.0
     recheck: bool = False
+    bad_side: float = 1.0
 
     @property
     def converged(self) -> bool:
@@ -62,13 +63,16 @@ class Bisection:
 
         The next trial re-checks the value in use. If it passes, the old bracket stands (tuned
         again at the cost of that one trial); if it fails, bisection starts again between the
-        original known-good end (``origin``) and the failed value.
+        original known-good end (``origin``) and the failed value, on the same side as before (a
+        value that failed on the known-good side of ``origin``, through a safety margin, leaves
+        ``origin`` itself, tuned).
 
         :param margin: the new tuner's safety margin (default: this one's).
         """
+        side = 1.0 if self.bad >= self.good else -1.0
         return Bisection(good=self.good, bad=self.bad, tolerance=self.tolerance,
                          margin=self.margin if margin is None else margin, backoff=self.backoff,
-                         origin=self.origin, recheck=True)
+                         origin=self.origin, recheck=True, bad_side=side)
 
     @property
     def value(self) -> float:
@@ -85,7 +89,10 @@ class Bisection:
             self.recheck = False
             self.tuning_trials += 1
             if not passed:
-                self.good, self.bad = self.origin, value
+                if (value - self.origin) * self.bad_side > 0:
+                    self.good, self.bad = self.origin, value
+                else:  # failed at or beyond the known-good end: nothing better to try than that end
+                    self.good, self.bad = self.origin, self.origin + self.bad_side * 0.5 * self.tolerance
             return
         if not self.converged:
             self.tuning_trials += 1
@@ -115,6 +122,7 @@ class SwitchingLandmark:
     :param aimed: the landmark the failed step aimed at.
     :param failed: the transition that failed, in the state names of the time.
     :param tuner: the bisection on ``u``.
+    :param transferred: carried over from another run (``--init-from``), not discovered here.
     """
 
     variable: str
@@ -123,6 +131,7 @@ class SwitchingLandmark:
     aimed: float
     failed: tuple[str, str]
     tuner: Bisection = field(default_factory=Bisection)
+    transferred: bool = False
 
     def at(self, u: float) -> float:
         """The landmark's value for the execution parameter ``u``."""

@@ -143,10 +143,14 @@ def transfer_learner(
     learner = Learner(target, settings)
     learner.model = source.model
     learner._circular = set(source.circular)
+    if source.prior_traces and not math.isclose(source.prior_dt_s, source_task.domain.dt_s):
+        raise InputError(f"--init-from {folder}: the run was itself transferred from a plant with another step "
+                         "time; transfer from its source instead")
     learner.prior_traces = list(source.prior_traces) + list(source.traces)
+    learner.prior_dt_s = source_task.domain.dt_s
     learner.transitions = TransitionTable(failed=dict(source.transitions.failed))
-    learner.switches = [dataclasses.replace(sw, tuner=sw.tuner.reopen(margin=settings.switch_margin))
-                        for sw in source.switches]
+    learner.switches = [dataclasses.replace(sw, tuner=sw.tuner.reopen(margin=settings.switch_margin),
+                                            transferred=True) for sw in source.switches]
     learner.remembered = source.remembered
     learner.fields = dict(source.fields)
     learner.top_speeds = dict(source.top_speeds)
@@ -182,8 +186,9 @@ def transfer_report(learner: Learner) -> dict[str, Any]:
     compares the plan that worked in the source with the one preferred now (both as state
     sequences); ``shortest_retry`` says how the first episode's try of the shortest plans ended
     (``worked``: the switching landmarks were dropped, listed in ``landmarks_dropped``; ``failed``;
-    ``null``: not tried); ``landmarks`` gives each switching point kept, before and after, with the
-    trials its re-check and re-bisection cost.
+    ``null``: not tried); ``landmarks`` gives each switching point, before (``source_value``,
+    ``null`` for one discovered on this plant) and after, with the trials its re-check and
+    re-bisection cost.
     """
     origin = learner.transferred_from
     if origin is None:
@@ -194,6 +199,13 @@ def transfer_report(learner: Learner) -> dict[str, Any]:
     share = learner.induction.agreement(source_model) if learner.induction is not None else None
     plan = learner.preferred_plan()
     assert learner.space is not None
+    before = iter(origin["landmarks"])
+    landmarks = []
+    for sw in learner.switches:  # the transferred ones keep their order; any other was discovered here
+        source_value = next(before)["value"] if sw.transferred else None
+        landmarks.append({"variable": sw.variable, "source_value": source_value, "value": sw.value,
+                          "u": sw.tuner.value, "tuned": sw.tuner.converged, "trials": sw.tuner.tuning_trials,
+                          "history": sw.tuner.history, "transferred": sw.transferred})
     first = next((s.episode for s in learner.summaries if s.balanced), None)
     return {
         "source": {k: origin[k] for k in ("folder", "domain", "plant", "seed", "episodes")},
@@ -201,7 +213,7 @@ def transfer_report(learner: Learner) -> dict[str, Any]:
         "model_unchanged": None if changes is None else not changes,
         "model_changes": changes,
         "model": learner.model.to_text() if learner.model is not None else None,
-        "label_agreement": share,
+        "label_agreement": None if share is None or math.isnan(share) else share,
         "model_check": learner.model_check,
         "source_plan": origin["plan"],
         "plan": plan,
@@ -211,10 +223,6 @@ def transfer_report(learner: Learner) -> dict[str, Any]:
         ),
         "first_balanced_episode": first,
         "shortest_retry": learner.shortest_retry,
-        "landmarks": [
-            {"variable": sw.variable, "source_value": before["value"], "value": sw.value, "u": sw.tuner.value,
-             "tuned": sw.tuner.converged, "trials": sw.tuner.tuning_trials, "history": sw.tuner.history}
-            for sw, before in zip(learner.switches, origin["landmarks"], strict=False)
-        ],
-        "landmarks_dropped": origin["landmarks"] if origin["landmarks"] and not learner.switches else [],
+        "landmarks": landmarks,
+        "landmarks_dropped": [{"variable": sw.variable, "value": sw.value} for sw in learner.dropped_switches],
     }

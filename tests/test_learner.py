@@ -141,8 +141,11 @@ def test_max_experimentation_must_cover_the_experimentation():
 
     with pytest.raises(InputError, match="max_experimentation"):
         LearnerSettings(experimentation=4, max_experimentation=3)
-    assert LearnerSettings(experimentation=8).max_experimentation == 8
-    assert LearnerSettings().max_experimentation == 6
+    assert LearnerSettings(experimentation=8).experiment_limit == 8
+    assert LearnerSettings().experiment_limit == 6
+    from dataclasses import replace
+
+    assert replace(LearnerSettings(), experimentation=8).experiment_limit == 8  # the default follows
 
 
 def test_a_swing_past_the_goal_inside_the_hold_band_is_caught():

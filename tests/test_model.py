@@ -41,3 +41,9 @@ def test_structural_changes_are_regions_gone_and_new():
     assert any(c.startswith("region gone") for c in changes)
     assert any(c.startswith("new region: if always: theta_ddot = Q+(F)") for c in changes)
     assert any(c.startswith("conditional variables") for c in changes)
+
+
+def test_bounds_at_minus_and_plus_pi_are_the_same_bound():
+    a = QualitativeModel([Region({"theta": (-math.pi, 0.0)}, PLUS)], VARIABLES, ["theta"])
+    b = QualitativeModel([Region({"theta": (math.pi, 0.0)}, PLUS)], VARIABLES, ["theta"])
+    assert model_changes(a, b, math.radians(1)) == []

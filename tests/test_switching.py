@@ -166,3 +166,15 @@ def test_the_remembered_plan_goes_straight_into_the_goal(discovered):
     assert not any((s, goal) in edges for s in plan[:-2])  # cut at the first state with a way in
     dawdle = [*plan[:-1], plan[-2].split("/")[0] + "/zero", goal]
     assert straight_into_goal(dawdle, edges) == plan
+
+
+def test_reopened_bisection_keeps_its_direction_when_the_margin_fails():
+    tuned = Bisection(good=0.03, bad=0.04, tolerance=0.02)  # converged close to the known-good end
+    assert tuned.converged
+    again = tuned.reopen(margin=0.05)
+    assert again.value == pytest.approx(-0.02)  # the margin moves it past the known-good end, u = 0
+    again.record(again.value, passed=False)
+    assert again.converged and again.good == 0.0 and again.bad > again.good  # still bad on the high side
+    assert again.value == pytest.approx(-0.05)  # in use: the margin, towards the good side
+    again.record(again.value, passed=False)  # a failure in use backs off towards the good side too
+    assert again.good < 0.0

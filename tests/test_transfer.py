@@ -157,3 +157,27 @@ def test_transfer_is_seeded(source):
     b = _transfer(source, LONG, 2, seed=5)
     assert [s.reward for s in a.summaries] == [s.reward for s in b.summaries]
     np.testing.assert_array_equal(a.traces[-1].controls, b.traces[-1].controls)
+
+
+def test_report_tells_transferred_dropped_and_new_landmarks_apart(source):
+    from qreason.switching import SwitchingLandmark
+
+    learner = _transfer(source, LONG, 1)  # the straight swing-up: the landmark is dropped
+    found = SwitchingLandmark("theta", 2.0, 3.0, 1.6, ("a", "b"))  # as if discovered here later
+    learner.switches.append(found)
+    report = transfer_report(learner)
+    assert [m["value"] for m in report["landmarks_dropped"]] == [pytest.approx(source.switches[0].value)]
+    (mark,) = report["landmarks"]
+    assert mark["transferred"] is False and mark["source_value"] is None
+
+
+def test_a_checkpoint_from_before_the_new_settings_resumes_as_it_ran():
+    learner = Learner(cartpole_task(), LearnerSettings(seed=0))
+    learner.run_episode()
+    state = _state(learner)
+    for name in ("alternate_experiments", "max_experimentation"):
+        vars(state["settings"]).pop(name)
+    vars(state["settings"].execution).pop("capture")
+    resumed = Learner.from_state(cartpole_task(), state)
+    assert resumed.settings.alternate_experiments is False
+    assert resumed.settings.experiment_limit == 3 and resumed.settings.execution.capture is False

@@ -36,7 +36,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "same way as the previous experiment is mirrored")
     p.add_argument("--depth", type=int, default=12, help="plans have 1..DEPTH steps (12)")
     p.add_argument("--seed", type=int, default=0, help="seed of every random choice (0)")
-    p.add_argument("--out", default=None, metavar="DIR", help="run folder (default: runs/<domain>-seed<S>)")
+    p.add_argument("--out", default=None, metavar="DIR",
+                   help="run folder (default: runs/<domain>-seed<S>; with --init-from: "
+                   "runs/<domain>-seed<S>-from-<RUN>)")
     p.add_argument("--resume", default=None, metavar="DIR", help="continue the run in DIR from its last episode")
     p.add_argument("--init-from", default=None, metavar="RUN_DIR",
                    help="transfer: start from a finished run's qualitative model, state space, transitions, "
@@ -122,7 +124,12 @@ def run(args: argparse.Namespace) -> int:
         settings = domain_settings(task, _settings(args))  # the description's [learner] / [execution]
         if settings.rules_dir is not None:
             Planner(rules_dir=settings.rules_dir).states()  # a rules folder that does not parse fails now
-        out = Path(args.out) if args.out else Path("runs") / f"{task.name}-seed{settings.seed}"
+        default = f"{task.name}-seed{settings.seed}"
+        if args.init_from:
+            default += f"-from-{Path(args.init_from).resolve().name}"
+        out = Path(args.out) if args.out else Path("runs") / default
+        if args.init_from and out.resolve() == Path(args.init_from).resolve():
+            raise InputError(f"--out {out} is the --init-from run itself; write the transferred run elsewhere")
         if args.init_from:
             learner = transfer_learner(source_meta, source_state, task, settings, args.init_from,
                                        retry_shortest=not args.keep_plan)
@@ -191,7 +198,8 @@ def _transfer_line(learner) -> str:
         marks = f"a shorter way reached the goal here, turning short nowhere: dropped the switching landmark {dropped}"
     else:
         marks = "; ".join(
-            f"{m['variable']} switch {show(m['variable'], m['source_value'])} -> {show(m['variable'], m['value'])} "
+            (f"{m['variable']} switch {show(m['variable'], m['source_value'])} -> " if m["transferred"]
+             else f"{m['variable']} switch discovered here at ") + f"{show(m['variable'], m['value'])} "
             f"({m['trials']} {'trial' if m['trials'] == 1 else 'trials'})"
             for m in rep["landmarks"]
         )

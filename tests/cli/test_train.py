@@ -188,3 +188,15 @@ def test_init_from_refuses_what_cannot_transfer(run_dir, tmp_path, capsys):
     assert "--init-from takes the folder" in errs[1]
     assert "give only one of them" in errs[2]
     assert not (tmp_path / "p").exists()
+
+
+def test_init_from_never_writes_into_its_source(run_dir, tmp_path, monkeypatch, capsys):
+    import hashlib
+
+    digest = hashlib.md5((run_dir / "checkpoint.pkl").read_bytes()).hexdigest()
+    assert main(["train", "--init-from", str(run_dir), "--out", str(run_dir), "--no-progress"]) == 2
+    assert "is the --init-from run itself" in capsys.readouterr().err
+    monkeypatch.chdir(tmp_path)
+    assert main(["train", "--init-from", str(run_dir), "--episodes", "1", "--no-progress"]) == 0
+    assert (tmp_path / "runs" / f"cartpole-seed0-from-{run_dir.name}" / "transfer.json").is_file()
+    assert hashlib.md5((run_dir / "checkpoint.pkl").read_bytes()).hexdigest() == digest
