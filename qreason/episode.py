@@ -26,6 +26,7 @@ from qreason.errors import InputError, NoPlanError
 from qreason.executor import Executor, StepGoal
 from qreason.model import QualitativeModel
 from qreason.planner import Plan, Planner, PlanStep
+from qreason.samples import wrap
 from qreason.statespace import QualitativeState, QuantitySpace, QValue, StateSpace
 from qreason.task import Plant, Task
 
@@ -395,6 +396,4 @@ def _distance(space: StateSpace, name: str, x: float, goal: float) -> float:
     """``|x - goal|``, the short way round for a circular variable."""
     qs = space.space(name)
     d = x - goal
-    if qs.circular and qs.period:
-        d = (d + qs.period / 2) % qs.period - qs.period / 2
-    return abs(d)
+    return abs(float(wrap(d, qs.period))) if qs.circular and qs.period else abs(d)

@@ -34,6 +34,7 @@ from typing import Any
 
 from qreason.errors import InputError
 from qreason.io import atomic_write_json
+from qreason.samples import wrap
 
 __all__ = ["Constraint", "Region", "VariableInfo", "QualitativeModel", "model_changes"]
 
@@ -261,11 +262,7 @@ def _bound_shift(a: float | None, b: float | None, period: float | None) -> floa
     """How far a region bound moved (``inf`` when one side is open and the other not)."""
     if a is None or b is None:
         return 0.0 if a is None and b is None else math.inf
-    d = abs(a - b)
-    if not period:
-        return d
-    r = d % period
-    return min(r, period - r)
+    return abs(float(wrap(a - b, period))) if period else abs(a - b)
 
 
 def model_changes(old: QualitativeModel, new: QualitativeModel, tolerance: float) -> list[str]:

@@ -16,6 +16,7 @@ import numpy as np
 
 from qreason.domain import Domain
 from qreason.errors import InputError
+from qreason.samples import wrap
 
 __all__ = ["Plant", "Task"]
 
@@ -102,7 +103,7 @@ class Task:
             diff = tail[:, j] - self.domain.goal[name]
             span = self.domain.variable(name).span
             if name in self.measure_wrapped and span is not None and math.isfinite(span):
-                diff = (diff + span / 2) % span - span / 2
+                diff = wrap(diff, span)
             if np.any(np.abs(diff) > tol):
                 return False
         return True
