@@ -222,7 +222,12 @@ def run_planned_episode(
     u = np.array([c.neutral for c in controls_spec], dtype=float)
     goal_name = space.locate([domain.goal[n] for n in names]).name
     hold = goal_hold(task)
-    capture = dict(task.hold_exit) if settings.capture else {}
+    capture = settings.capture and bool(task.hold_exit)
+
+    def in_hold_band(x: np.ndarray) -> bool:
+        """Whether the observation lies within the goal's hold band (``task.hold_exit``)."""
+        return all(_distance(space, n, float(x[names.index(n)]), domain.goal[n]) <= lim
+                   for n, lim in task.hold_exit.items())
     trace = EpisodeTrace(u_all, obs_all, rewards)
     barred: set[Pair] = set()
     creeping = creeping_transitions(space) if settings.bar_creeping else set()
@@ -286,9 +291,7 @@ def run_planned_episode(
         plan = None
     for t in range(steps):
         values = dict(zip(names, obs.tolist(), strict=True))
-        if holding and any(
-            _distance(space, n, values[n], domain.goal[n]) > lim for n, lim in task.hold_exit.items()
-        ):
+        if holding and not in_hold_band(obs):
             holding = False
             new_plan(current, t)
         if not holding and plan is None and random_left <= 0:
@@ -339,10 +342,8 @@ def run_planned_episode(
                     if idx == len(plan.states) - 1:
                         record.outcome, record.reached = "goal", idx  # type: ignore[union-attr]
                         plan, holding = None, True
-                elif state != plan.states[idx] and plan.states[idx + 1] == goal_name and capture and all(
-                    _distance(space, n, float(nxt[names.index(n)]), domain.goal[n]) <= lim
-                    for n, lim in capture.items()
-                ) and _moved_on(space, plan.states[idx], state):
+                elif (state != plan.states[idx] and plan.states[idx + 1] == goal_name and capture
+                      and in_hold_band(nxt) and _moved_on(space, plan.states[idx], state)):
                     # passed the goal state (too fast) but inside its hold band: reached; the hold brakes it back
                     record.outcome, record.reached = "goal", len(plan.states) - 1  # type: ignore[union-attr]
                     plan, holding = None, True
