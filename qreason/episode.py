@@ -384,8 +384,8 @@ def creeping_transitions(space: StateSpace) -> set[Pair]:
 def _moved_on(space: StateSpace, src: str, dst: str) -> bool:
     """Whether some position has a different value in ``dst`` than in ``src`` (not stopped short)."""
     a, b = space.parse_state(src), space.parse_state(dst)
-    positions = {x for x, y in space.derivatives if y in space.names}  # theta, not theta_dot
-    return any(x != y for name, x, y in zip(space.names, a.values, b.values, strict=True) if name in positions)
+    return any(x != y for name, x, y in zip(space.names, a.values, b.values, strict=True)
+               if space.derivative_of(name) in space.names)  # positions whose velocity is observed
 
 
 def _adjacent(space: StateSpace, a: QualitativeState, b: QualitativeState) -> bool:

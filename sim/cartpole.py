@@ -246,7 +246,8 @@ class CartPole:
         return state
 
     def _buffer(self) -> tuple:
-        """``(state_in, force_in, state_out, evaluate)``: numpy arrays bound to the step function.
+        """``(state_in, force_in, state_out, evaluate, buffer)``: numpy arrays bound to the step
+        function, its evaluation call, and the buffer that binds them (kept alive here).
 
         Evaluating through CasADi's function buffer costs about 2 us against about 40 us for
         ``Function.call`` (which converts every argument to a ``DM``).

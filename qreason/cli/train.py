@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import time
 from pathlib import Path
 
@@ -169,19 +170,14 @@ def run(args: argparse.Namespace) -> int:
           f"first balanced episode {first if first is not None else 'none'}; "
           f"balanced {sum(summary['balanced'])}/{summary['episodes']}; "
           f"mean reward of the second half {sum(late) / len(late):.3f}; results in {out}")
-    if learner.transferred_from is not None:
-        print(_transfer_line(learner))
+    if learner.transferred_from is not None:  # write_run wrote the report: print it, not compute it again
+        print(_transfer_line(json.loads((out / "transfer.json").read_text(encoding="utf-8")), learner))
     return 0
 
 
-def _transfer_line(learner) -> str:
-    """One line on what a transferred run kept (the details are in transfer.json)."""
-    import math
-
+def _transfer_line(rep: dict, learner) -> str:
+    """One line on what a transferred run kept, from its ``transfer.json`` report."""
     from qreason.statespace import display_scale
-    from qreason.transfer import transfer_report
-
-    rep = transfer_report(learner)
 
     def yes(flag: bool | None) -> str:
         return "not known yet" if flag is None else ("yes" if flag else "no")
@@ -204,6 +200,6 @@ def _transfer_line(learner) -> str:
             for m in rep["landmarks"]
         )
     return (f"transfer from {rep['source']['folder']}: model unchanged {yes(rep['model_unchanged'])}"
-            + (f" ({100 * share:.1f}% of the new labels agree)" if share is not None and not math.isnan(share) else "")
+            + (f" ({100 * share:.1f}% of the new labels agree)" if share is not None else "")
             + f"; plan unchanged {yes(rep['plan_unchanged'])}" + (f"; {marks}" if marks else "")
             + "; see transfer.json")
