@@ -189,14 +189,11 @@ class Induction:
             if period is not None:
                 x = wrap(x, period)
             x = np.sort(x)
+            wraps = period is not None and len(x) > 0  # past the last sample comes the first, a period on
             for b in self.model.boundaries(name):
                 below, above = x[x < b], x[x >= b]
-                if period is not None:
-                    lo = below[-1] if len(below) else (x[-1] - period if len(x) else -math.inf)
-                    hi = above[0] if len(above) else (x[0] + period if len(x) else math.inf)
-                else:
-                    lo = below[-1] if len(below) else -math.inf
-                    hi = above[0] if len(above) else math.inf
+                lo = below[-1] if len(below) else (x[-1] - period if wraps else -math.inf)
+                hi = above[0] if len(above) else (x[0] + period if wraps else math.inf)
                 out.append((name, float(b), float(hi - lo)))
         return out
 
