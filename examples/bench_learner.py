@@ -45,9 +45,8 @@ VARIANTS = {
 
 def one_run(variant: str, seed: int, episodes: int) -> dict:
     """Train one seed of one variant; return its per-episode record."""
+    from qreason.domains import get_task
     from qreason.learner import Learner, LearnerSettings
-    from sim.cartpole import CartPoleParams
-    from sim.domains import cartpole_task
 
     cfg = VARIANTS[variant]
     settings = LearnerSettings(seed=seed, transitions=cfg["transitions"], discover_landmarks=cfg["landmarks"],
@@ -55,7 +54,7 @@ def one_run(variant: str, seed: int, episodes: int) -> dict:
                                alternate_experiments=cfg.get("alternate", True))
     settings = replace(settings, execution=replace(settings.execution, plan_choice=cfg["plan_choice"]))
     plant = cfg.get("plant")
-    learner = Learner(cartpole_task(CartPoleParams(**plant)) if plant else cartpole_task(), settings)
+    learner = Learner(get_task("cartpole", plant), settings)
     start = time.process_time()
     cpu = []
     for _ in range(episodes):

@@ -50,8 +50,8 @@ class _RecordingPlant:
 def one_run(seed: int, episodes: int) -> dict:
     """Train one seed; return its returns, successes, episode kinds, start states and CPU time."""
     from qreason.domainfile import domain_settings
+    from qreason.domains import get_task
     from qreason.learner import Learner, LearnerSettings
-    from sim.domains import get_task
 
     task = get_task("pendulum")
     plant = _RecordingPlant(task.make_plant())

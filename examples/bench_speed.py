@@ -11,8 +11,8 @@ import argparse
 import statistics
 import time
 
+from qreason.domains import get_task
 from qreason.learner import Learner, LearnerSettings
-from sim.domains import cartpole_task
 
 
 def main() -> None:
@@ -23,7 +23,7 @@ def main() -> None:
     args = parser.parse_args()
     wall, cpu, runs = [], [], []
     for seed in range(args.seeds):
-        learner = Learner(cartpole_task(), LearnerSettings(seed=seed))
+        learner = Learner(get_task("cartpole"), LearnerSettings(seed=seed))
         start = time.perf_counter()
         for _ in range(args.episodes):
             w0, c0 = time.perf_counter(), time.process_time()

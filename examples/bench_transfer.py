@@ -49,10 +49,10 @@ def _run(learner, episodes: int) -> dict:
 
 def one_seed(seed: int, source_episodes: int, transfer_episodes: int, scratch_episodes: int) -> dict:
     """The source run, then per plant the transferred and the scratch run, of one seed."""
+    from qreason.domains import get_task
     from qreason.learner import Learner, LearnerSettings
     from qreason.model import model_changes
     from qreason.transfer import transfer_learner, transfer_report
-    from sim.domains import get_task
 
     source = Learner(get_task("cartpole"), LearnerSettings(seed=seed))
     _run(source, source_episodes)

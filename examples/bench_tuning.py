@@ -19,13 +19,13 @@ import statistics
 
 from scipy.optimize import minimize
 
+from qreason.domains import get_task
 from qreason.learner import Learner, LearnerSettings
 from qreason.switching import Bisection
-from sim.domains import cartpole_task
 
 
 def _discovered(seed: int, limit: int = 12) -> Learner | None:
-    learner = Learner(cartpole_task(), LearnerSettings(seed=seed))
+    learner = Learner(get_task("cartpole"), LearnerSettings(seed=seed))
     while learner.episode < limit:
         learner.run_episode()
         if learner.switches:
@@ -87,9 +87,9 @@ def main() -> None:
             continue
         state = start.state()  # the same learner twice (a clingo control cannot be copied: rebuilt)
         rows["bisection (qualitative outcome)"].append(
-            bisection(Learner.from_state(cartpole_task(), copy.deepcopy(state)), args.episodes))
+            bisection(Learner.from_state(get_task("cartpole"), copy.deepcopy(state)), args.episodes))
         rows["Nelder-Mead (episode reward)"].append(
-            nelder_mead(Learner.from_state(cartpole_task(), copy.deepcopy(state)), args.episodes))
+            nelder_mead(Learner.from_state(get_task("cartpole"), copy.deepcopy(state)), args.episodes))
     print(f"tuning the switching landmark, {args.seeds} seeds, {args.episodes} episodes after its discovery\n")
     print("| method | runs | episodes to settle (mean / max) | of them below -1.75 (mean / max) "
           "| mean reward of the last 10 episodes | best episode reward |")

@@ -14,10 +14,10 @@ import shutil
 import tempfile
 from pathlib import Path
 
+from qreason.domains import get_task
 from qreason.learner import Learner, LearnerSettings
 from qreason.planner import Planner, situation_facts
 from qreason.rules import shipped_rules_dir
-from sim.domains import cartpole_task
 
 RULE = "edge(S,T) :- hyp(S,T), not bar(S,T)."
 
@@ -31,7 +31,7 @@ def plans_with(rules_dir: Path | None, facts: str) -> list:
 
 def main() -> None:
     """Plan with the shipped rules and with the edited copy."""
-    learner = Learner(cartpole_task(), LearnerSettings(seed=0))
+    learner = Learner(get_task("cartpole"), LearnerSettings(seed=0))
     for _ in range(3):
         learner.run_episode()
     facts = situation_facts(learner.space, learner.model, learner.transitions)

@@ -7,14 +7,14 @@ from __future__ import annotations
 
 import numpy as np
 
+from qreason.domains import get_task
 from qreason.learner import Learner, LearnerSettings
 from qreason.planner import Planner, choose_plan, situation_facts
-from sim.domains import cartpole_task
 
 
 def main() -> None:
     """Induce a model from the experimentation episodes, then plan from hanging down to upright."""
-    learner = Learner(cartpole_task(), LearnerSettings(seed=0))
+    learner = Learner(get_task("cartpole"), LearnerSettings(seed=0))
     for _ in range(3):  # the experimentation episodes: afterwards the model and transitions exist
         learner.run_episode()
     planner = Planner()

@@ -7,8 +7,8 @@ from __future__ import annotations
 
 import argparse
 
+from qreason.domains import get_task
 from qreason.learner import Learner, LearnerSettings
-from sim.domains import cartpole_task
 
 
 def main() -> None:
@@ -18,7 +18,7 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
 
-    learner = Learner(cartpole_task(), LearnerSettings(seed=args.seed))
+    learner = Learner(get_task("cartpole"), LearnerSettings(seed=args.seed))
     for _ in range(args.episodes):
         summary = learner.run_episode()
         print(f"episode {summary.episode} ({summary.kind}): reward {summary.reward:.3f}, "

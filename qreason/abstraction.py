@@ -11,19 +11,16 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Sequence
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from qreason.domain import ControlVariable, Domain
 from qreason.errors import InputError
+from qreason.records import EpisodeTrace
 from qreason.statespace import StateSpace, _as_trace
 from qreason.transitions import Action
 
 __all__ = ["abstract_trace", "executed_path"]
-
-if TYPE_CHECKING:  # the episode module imports this one
-    from qreason.episode import EpisodeTrace
 
 log = logging.getLogger(__name__)
 
@@ -119,8 +116,8 @@ def abstract_trace(
         m = min(m * 4, max_substeps)
         finer = _indices(space, _interpolate(space, x0[todo], x1[todo], delta[todo], dt_s, m))
         full = np.concatenate([start[todo, None, :], finer], axis=1)
-        for i, seq in zip(todo, full, strict=True):
-            seqs[i] = seq
+        for row, seq in zip(todo, full, strict=True):
+            seqs[row] = seq
         todo = todo[_skips(space, full)]
     labels = [[v.label for v in qs.values()] for qs in space.spaces]
     names: dict[tuple[int, ...], str] = {}
@@ -161,7 +158,8 @@ def executed_path(
     steps = abstract_trace(space, trace.observations, domain.dt_s, trace.controls, list(domain.controls))
     if not steps:
         return None
-    states, actions = [steps[0][0]], []
+    states: list[str] = [steps[0][0]]
+    actions: list[str] = []
     for _, dst, action in steps:
         if dst in states:  # a loop: cut back to the first visit
             if not allow_loops:

@@ -40,8 +40,8 @@ RESULTS = "results.jsonl"
 
 
 def _qualitative(seed: int, episodes: int, variant: str) -> dict[str, Any]:
+    from qreason.domains import get_task
     from qreason.learner import Learner, LearnerSettings
-    from sim.domains import cartpole_task
 
     settings = LearnerSettings(seed=seed)
     if variant == "qualitative-plain":
@@ -49,7 +49,7 @@ def _qualitative(seed: int, episodes: int, variant: str) -> dict[str, Any]:
     elif variant == "literal":
         settings = replace(settings, discover_landmarks=False, transitions="observed", max_experimentation=3,
                            alternate_experiments=False, execution=replace(settings.execution, plan_choice="uniform"))
-    learner = Learner(cartpole_task(), settings)
+    learner = Learner(get_task("cartpole"), settings)
     for _ in range(episodes):
         learner.run_episode()
     return {

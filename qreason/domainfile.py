@@ -73,6 +73,14 @@ numbers, ``+ - * / // % **``, ``obs[i]``, ``pi``, ``tau``, ``e`` and the functio
 :data:`~qreason.expression.FUNCTIONS` (:mod:`qreason.expression`); it is parsed with :mod:`ast`
 and interpreted, never evaluated as Python.
 
+A factory plant's keyword arguments are the ``[plant] kwargs``, updated by the caller's overrides
+(``qreason train --plant FIELD=VALUE``; :meth:`DomainDescription.task`). A plant with a
+``describe()`` method reports the numbers it fixes (``dt_s``, ``episode_steps``, ``controls``
+name -> ``(low, high)``, ``speed_limits`` velocity -> cap); they replace the description's, so a
+changed plant (a shorter step, a weaker motor) keeps the domain true to it. ``render`` is then
+called with the same keyword arguments as the factory (``render(obs, **kwargs)``).
+
+>>> from qreason.domains import shipped_path
 >>> d = load_description(shipped_path("pendulum"))
 >>> d.domain.names, d.task_fields["success_steps"]
 (('theta', 'theta_dot'), 50)
@@ -81,25 +89,25 @@ and interpreted, never evaluated as Python.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import importlib
 import re
 import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
 from qreason.domain import ControlVariable, Domain, Variable
 from qreason.errors import InputError
 from qreason.expression import Expression, number
+from qreason.records import ExecutionSettings, LearnerSettings
 from qreason.task import Plant, Task
 
 _TOPOLOGIES = ("circular", "bounded", "unbounded")
 _REF = re.compile(r"^[A-Za-z_][\w.]*:[A-Za-z_]\w*$")
 
-__all__ = ["DescribedTask", "DomainDescription", "load_description", "load_task", "shipped_domains",
-           "shipped_path", "domain_settings"]
+__all__ = ["DescribedTask", "DomainDescription", "load_description", "load_task", "domain_settings"]
 
 
 def _table(data: Mapping[str, Any], key: str, where: str, required: bool = False) -> dict[str, Any]:
@@ -177,9 +185,16 @@ class DomainDescription:
     source: str | None = None
     summary: str = ""
 
-    def make_plant(self) -> Plant:
-        """A fresh plant: a gymnasium environment through the adapter, or the factory's plant."""
-        kwargs = dict(self.plant.get("kwargs", {}))
+    def plant_kwargs(self, overrides: Mapping[str, Any] | None = None) -> dict[str, Any]:
+        """The plant's keyword arguments: ``[plant] kwargs`` updated by ``overrides``."""
+        return {**dict(self.plant.get("kwargs", {})), **dict(overrides or {})}
+
+    def make_plant(self, overrides: Mapping[str, Any] | None = None) -> Plant:
+        """A fresh plant: a gymnasium environment through the adapter, or the factory's plant.
+
+        :param overrides: keyword arguments that replace the description's ``[plant] kwargs``.
+        """
+        kwargs = self.plant_kwargs(overrides)
         if "gymnasium" in self.plant:
             from qreason.gym_adapter import GymPlant, make_env
 
@@ -192,13 +207,63 @@ class DomainDescription:
 
         return ObservedPlant(plant, self.observe)
 
-    def task(self) -> DescribedTask:
-        """The :class:`Task` the learner learns from."""
-        render = self.plant.get("render")
+    def task(self, overrides: Mapping[str, Any] | None = None) -> DescribedTask:
+        """The :class:`Task` the learner learns from.
+
+        :param overrides: plant keyword arguments that replace the description's (a changed
+            plant); the plant is built once to check them and to read what it ``describe()`` s.
+        :raises InputError: the plant refuses its keyword arguments.
+        """
+        render_ref = self.plant.get("render")
+        render = resolve_ref(render_ref, "plant.render") if render_ref else None
+        kwargs = self.plant_kwargs(overrides)
+        domain, fields = self.domain, dict(self.task_fields)
+        if kwargs:
+            where = "--plant" if overrides else "plant.kwargs"
+            try:
+                probe = self.make_plant(overrides)
+            except (TypeError, ValueError) as exc:
+                raise InputError(f"{where}: the {self.domain_name} plant refuses {_show(kwargs)} ({exc}); "
+                                 "give FIELD=VALUE pairs it takes") from exc
+            domain, fields = _described(probe, domain, fields, where)
+            if render is not None and "factory" in self.plant:
+                render = functools.partial(render, **kwargs)
         return DescribedTask(
-            domain=self.domain, make_plant=self.make_plant, settings=self.settings, source=self.source,
-            render=resolve_ref(render, "plant.render") if render else None, **self.task_fields,
+            domain=domain, make_plant=functools.partial(self.make_plant, dict(overrides or {})),
+            settings=self.settings, source=self.source, render=render, **fields,
         )
+
+    @property
+    def domain_name(self) -> str:
+        """The description's ``name``."""
+        return str(self.task_fields["name"])
+
+
+def _show(kwargs: Mapping[str, Any]) -> str:
+    return ", ".join(f"{k}={v!r}" for k, v in kwargs.items())
+
+
+def _described(plant: Any, domain: Domain, fields: dict[str, Any], where: str) -> tuple[Domain, dict[str, Any]]:
+    """The domain and task fields with the numbers a plant's ``describe()`` reports put in."""
+    describe = getattr(plant, "describe", None)
+    if not callable(describe):
+        return domain, fields
+    spec = describe()
+    if not isinstance(spec, Mapping):
+        raise InputError(f"{where}: the plant's describe() must return a table, got {spec!r}")
+    limits = dict(spec.get("controls", {}))
+    unknown = sorted(set(limits) - {c.name for c in domain.controls})
+    caps = dict(spec.get("speed_limits", {}))
+    unknown += sorted(set(caps) - set(domain.names))
+    if unknown:
+        raise InputError(f"{where}: the plant describes {unknown[0]!r}, which the description does not name")
+    controls = tuple(dataclasses.replace(c, low=float(limits[c.name][0]), high=float(limits[c.name][1]))
+                     if c.name in limits else c for c in domain.controls)
+    domain = dataclasses.replace(domain, controls=controls, dt_s=float(spec.get("dt_s", domain.dt_s)))
+    fields = {**fields, "speed_limits": {**dict(fields["speed_limits"]), **{k: float(v) for k, v in caps.items()}}}
+    if "episode_steps" in spec:
+        fields["episode_steps"] = int(spec["episode_steps"])
+    return domain, fields
 
 
 def _variable(i: int, raw: Any) -> tuple[Variable, str | None, str | None, float | None, str]:
@@ -399,9 +464,6 @@ def _plant(raw: Mapping[str, Any]) -> dict[str, Any]:
 
 
 def _settings(data: Mapping[str, Any]) -> dict[str, dict[str, Any]]:
-    from qreason.episode import ExecutionSettings
-    from qreason.learner import LearnerSettings
-
     out: dict[str, dict[str, Any]] = {}
     for key, cls in (("learner", LearnerSettings), ("execution", ExecutionSettings)):
         table = _table(data, key, "")
@@ -409,15 +471,19 @@ def _settings(data: Mapping[str, Any]) -> dict[str, dict[str, Any]]:
         _check_keys(table, allowed, key + ".")
         out[key] = dict(table)
     try:
-        domain_settings(DescribedTask("probe", Domain((Variable("x"),)), lambda: None, (), (), settings=out),
+        domain_settings(DescribedTask("probe", Domain((Variable("x"),)), _no_plant, (), (), settings=out),
                         LearnerSettings())
     except (InputError, TypeError, ValueError) as exc:
         raise InputError(f"learner/execution: {exc}") from exc
     return out
 
 
-def domain_settings(task: Task, settings: Any) -> Any:
-    """``settings`` (a :class:`~qreason.learner.LearnerSettings`) with the fields the task's
+def _no_plant() -> Plant:
+    raise InputError("a probe task has no plant")
+
+
+def domain_settings(task: Task, settings: LearnerSettings) -> LearnerSettings:
+    """``settings`` with the fields the task's
     description fixes, where ``settings`` still holds the default.
 
     :param task: the task (a plain :class:`Task` fixes nothing).
@@ -461,22 +527,3 @@ def load_task(path: str | Path) -> DescribedTask:
     :param path: the ``.toml`` file.
     """
     return load_description(path).task()
-
-
-def shipped_domains() -> dict[str, Path]:
-    """Name -> file of every description shipped in ``qreason/domains/``."""
-    folder = resources.files("qreason.domains")
-    return {Path(str(f)).stem: Path(str(f)) for f in folder.iterdir() if str(f).endswith(".toml")}
-
-
-def shipped_path(name: str) -> Path:
-    """The shipped description called ``name``.
-
-    :param name: e.g. ``pendulum``.
-    :raises InputError: no such domain (the message lists the shipped ones).
-    """
-    found = shipped_domains()
-    if name not in found:
-        raise InputError(f"unknown domain {name!r}; shipped domains: {', '.join(sorted(found))}; "
-                         "or pass a description file (FILE.toml)")
-    return found[name]

@@ -62,7 +62,7 @@ class Expression:
         return InputError(f"{self.where}: {what} in {self.text!r}; allowed: {allowed}")
 
     def _compile(self, node: ast.AST) -> Callable[[Sequence[float]], float]:
-        if isinstance(node, ast.Constant) and type(node.value) in (int, float):
+        if isinstance(node, ast.Constant) and isinstance(node.value, int | float) and not isinstance(node.value, bool):
             value = float(node.value)
             return lambda obs: value
         if isinstance(node, ast.Name):

@@ -19,7 +19,6 @@ import os
 import re
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
-from functools import cache
 from typing import Any, ClassVar, TypeVar, get_type_hints
 
 import clingo
@@ -122,10 +121,15 @@ def _parse_flat(text: str, predicate: str, fields: tuple[tuple[str, type], ...])
     return out if pos == len(body) + 1 else None
 
 
-@cache
+_FIELDS: dict[type, tuple[tuple[str, type], ...]] = {}  # a cache: a fact class's fields never change
+
+
 def _fields(cls: type) -> tuple[tuple[str, type], ...]:
-    hints = get_type_hints(cls, globals())
-    return tuple((f.name, hints[f.name]) for f in dataclasses.fields(cls))
+    found = _FIELDS.get(cls)
+    if found is None:
+        hints = get_type_hints(cls, globals())
+        found = _FIELDS[cls] = tuple((f.name, hints[f.name]) for f in dataclasses.fields(cls))
+    return found
 
 
 @dataclass(frozen=True, order=True)

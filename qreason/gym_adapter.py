@@ -14,8 +14,8 @@ Two layers:
   it). Rewards are recorded for the comparison tables, never used for learning.
 
 >>> import gymnasium as gym
->>> from qreason.domainfile import load_task, shipped_path
->>> task = load_task(shipped_path("pendulum"))
+>>> from qreason.domains import get_task
+>>> task = get_task("pendulum")
 >>> plant = task.make_plant()
 >>> obs = plant.reset(np.random.default_rng(0))
 >>> obs.shape
@@ -140,6 +140,7 @@ class GymPlant:
         if self.done:
             return self._last.copy(), 0.0
         space = self.env.action_space
+        assert isinstance(space, spaces.Box)  # checked when the adapter was made
         action = np.clip(np.asarray(controls, dtype=space.dtype).reshape(space.shape), space.low, space.high)
         obs, reward, terminated, truncated, _ = self.env.step(action)
         self.terminated, self.truncated = bool(terminated), bool(truncated)

@@ -77,7 +77,7 @@ def atomic_write_json(path: str | os.PathLike[str], data: Any) -> Path:
 def atomic_save_npz(path: str | os.PathLike[str], **arrays: np.ndarray) -> Path:
     """Save named arrays to a compressed ``.npz`` atomically."""
     with atomic_path(path) as tmp, open(tmp, "wb") as fh:
-        np.savez_compressed(fh, **arrays)
+        np.savez_compressed(fh, **arrays)  # type: ignore[arg-type]  # numpy's stub types **kwds as allow_pickle
     return Path(path)
 
 

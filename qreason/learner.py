@@ -1,6 +1,6 @@
 """The learning loop: experiment, induce, abstract, plan, execute, feed back, every episode.
 
->>> # from sim.domains import get_task
+>>> # from qreason.registry import get_task
 >>> # learner = Learner(get_task("cartpole"), LearnerSettings(seed=0))
 >>> # for _ in range(10): print(learner.run_episode())
 
@@ -10,135 +10,41 @@ the qualitative model (Padé + tree; a re-induced model replaces the old one onl
 or constraints differ, or a boundary moved by more than ``boundary_tolerance``), the state
 space (landmarks from the model, the initial and goal values; circularity discovered from the
 traces), the observed transitions, and the reachable-acceleration field. Each planned episode
-then follows qualitative plans (:mod:`qreason.episode`). No reward is used for learning: it is
-recorded as the performance measure only.
+then follows qualitative plans (:mod:`qreason.episode`), the plan that worked first
+(:mod:`qreason.memory`). No reward is used for learning: it is recorded as the performance
+measure only. A run may start from knowledge carried over from another (:meth:`Learner.from_knowledge`).
 """
 
 from __future__ import annotations
 
 import logging
-import math
 import time
 from collections.abc import Iterable
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict
 from typing import Any
 
 import numpy as np
 
-from qreason.abstraction import abstract_trace, executed_path
+from qreason.abstraction import abstract_trace
 from qreason.acceleration import AccelerationField
-from qreason.episode import EpisodeTrace, ExecutionSettings, PlanRecord, run_planned_episode
+from qreason.episode import PlannedEpisode
 from qreason.errors import InputError
 from qreason.executor import Chain, ControlTranslation, Executor
+from qreason.knowledge import Knowledge
+from qreason.memory import PlanMemory
 from qreason.model import QualitativeModel, model_changes
 from qreason.planner import Planner, situation_facts
+from qreason.records import EpisodeSummary, EpisodeTrace, LearnerSettings, Pair
 from qreason.regions import Induction, TreeOptions, induce_full, make_settings
 from qreason.samples import Samples, random_schedule, samples_from_positions
 from qreason.statespace import StateSpace
-from qreason.switching import SwitchingLandmark, straight_into_goal, trial_passed, turned_short
+from qreason.switching import SwitchingLandmark
 from qreason.task import Task
 from qreason.transitions import TransitionTable
 
 __all__ = ["LearnerSettings", "EpisodeSummary", "Learner"]
 
 log = logging.getLogger(__name__)
-
-TRANSITION_MODES = ("hypotheses", "observed")
-
-
-@dataclass(frozen=True)
-class LearnerSettings:
-    """Settings of a training run.
-
-    :param seed: seeds the run's one ``numpy.random.Generator``.
-    :param experimentation: random experimentation episodes before the first plan.
-    :param transitions: ``hypotheses`` (observed transitions plus the continuity hypotheses
-        into the goal) or ``observed`` (the paper's literal variant: observed transitions only).
-    :param execution: plan execution settings (depth, plan choice, lookahead, ...).
-    :param rules_dir: an edited copy of the ASP rules (``None``: the shipped ones).
-    :param boundary_tolerance: a re-induced model replaces the current one when a region
-        boundary moved further than this (radians for angles), or its structure changed.
-    :param discover_landmarks: split an interval where a plan turned short of its landmark, keep
-        the plan that worked and tune the switching point by bisection (:mod:`qreason.switching`).
-    :param switch_tolerance: bisection stops when the bracket on ``u`` is narrower than this.
-    :param switch_margin: once tuned, switch this much (in ``u``) on the safe side (noise).
-    :param max_tree_samples: the regions' tree is fitted on at most this many labelled samples,
-        spread evenly over the run (every sample is still labelled by Padé).
-    :param refit_agreement: after an episode, the regions are learned again only when fewer than
-        this share of the new samples' labels agree with the current model (``None``: always).
-    :param drop_switch_samples: leave out every sample whose acceleration straddles a control
-        switch (``u_{k-1} != u_k``): its averaged control is not the one that produced it (on a
-        plant whose acceleration follows the current control alone, e.g. Pendulum-v1).
-    :param max_experimentation: experiment on, one random episode at a time up to this many in
-        all, while a region boundary of the induced model lies in a gap of the labelled samples
-        wider than ``support_gap`` (the tree put it where no sample says where the constraint
-        changes); equal to ``experimentation``: never more; ``None``: 6, or ``experimentation`` if
-        that is more.
-    :param support_gap: the widest such gap still counted as support (units of the conditional
-        variable; radians for angles).
-    :param alternate_experiments: an experimentation episode whose random schedule would start
-        pushing the same way as the previous one's is mirrored about the neutral control (as
-        likely, and it starts the other way): the departures from the start state both ways are
-        observed, and so are both sides of a symmetric system. Without it, seed 9 under 20 N noise
-        pushed right first in all three experiments, and every plan had to begin with a swing the
-        other way and back.
-    """
-
-    seed: int = 0
-    experimentation: int = 3
-    transitions: str = "hypotheses"
-    execution: ExecutionSettings = field(default_factory=ExecutionSettings)
-    rules_dir: str | None = None
-    boundary_tolerance: float = math.radians(5.0)
-    discover_landmarks: bool = True
-    switch_tolerance: float = 0.02
-    switch_margin: float = 0.0
-    max_tree_samples: int | None = 12000
-    refit_agreement: float | None = 0.98
-    drop_switch_samples: bool = False
-    max_experimentation: int | None = None
-    support_gap: float = math.radians(20.0)
-    alternate_experiments: bool = True
-
-    @property
-    def experiment_limit(self) -> int:
-        """The most experimentation episodes (``max_experimentation``, or its default)."""
-        return self.max_experimentation if self.max_experimentation is not None else max(6, self.experimentation)
-
-    def __post_init__(self) -> None:
-        if self.transitions not in TRANSITION_MODES:
-            raise InputError(f"transitions must be one of {TRANSITION_MODES}, got {self.transitions!r}")
-        if self.experimentation < 1:
-            raise InputError("at least one experimentation episode is needed to induce a model")
-        if self.max_experimentation is not None and self.max_experimentation < self.experimentation:
-            raise InputError(f"max_experimentation ({self.max_experimentation}) must be at least experimentation "
-                             f"({self.experimentation})")
-        if self.execution.plan_choice not in ("shortest", "uniform"):
-            raise InputError(f"plan choice must be shortest or uniform, got {self.execution.plan_choice!r}")
-        if self.execution.depth < 1:
-            raise InputError(f"depth must be >= 1, got {self.execution.depth}")
-
-
-@dataclass
-class EpisodeSummary:
-    """One episode's outcome.
-
-    :param episode: 1-based episode number.
-    :param kind: ``experiment`` or ``planned``.
-    :param reward: the episode reward (mean of the step rewards).
-    :param balanced: whether the task's success criterion held.
-    :param plans: the plans chosen and how each ended.
-    :param failures: the failed transitions.
-    :param wall_time_s: the episode's wall time, refinement included.
-    """
-
-    episode: int
-    kind: str
-    reward: float
-    balanced: bool
-    plans: list[dict] = field(default_factory=list)
-    failures: list[tuple[str, str]] = field(default_factory=list)
-    wall_time_s: float = 0.0
 
 
 class _CachedPlans:
@@ -180,26 +86,55 @@ class Learner:
         self.fields: dict[str, AccelerationField] = {}
         self.top_speeds: dict[str, float] = {}
         self.summaries: list[EpisodeSummary] = []
+        self.memory = PlanMemory(self.settings.discover_landmarks, self.settings.switch_tolerance,
+                                 self.settings.switch_margin)
+        self.experiment_episodes = self.settings.experimentation
+        self._circular: set[str] = set()
+        self._abstracted = 0  # evidence and traces already abstracted into self.transitions
+        # knowledge carried over from another run (from_knowledge); empty for a run from scratch
+        self.prior_traces: list[EpisodeTrace] = []  # evidence of transitions only
+        self.prior_dt_s = self.task.domain.dt_s  # their step time
+        self.model_check: float | None = None  # a carried-over model stands while this share of labels agree
+        self.transferred_from: dict[str, Any] | None = None  # where carried-over knowledge came from
+        # rebuilt, never saved
+        self._plant = task.make_plant()
         self._planner: Planner | None = None
         self._planner_key: tuple | None = None
         self._cache: _CachedPlans | None = None
-        self._cached_pairs: set[tuple[str, str]] = set()
-        self._abstracted = 0  # traces already abstracted into self.transitions
-        self._circular: set[str] = set()
-        self._plant = task.make_plant()
-        self.switches: list[SwitchingLandmark] = []
-        self.remembered: EpisodeTrace | None = None  # the episode of the plan that worked
-        self._trial_u = 0.0
-        self._preferred: list[str] | None = None
-        self._preferred_key: tuple | None = None
-        self.experiment_episodes = self.settings.experimentation
-        self.model_check: float | None = None  # a transferred model stands while this share of labels agree
-        self.transferred_from: dict[str, Any] | None = None  # where a transferred start came from
-        self.prior_traces: list[EpisodeTrace] = []  # a source run's episodes: evidence of transitions only
-        self.prior_dt_s = self.task.domain.dt_s  # their step time
-        self.dropped_switches: list[SwitchingLandmark] = []  # transferred landmarks a shorter way made needless
-        self.retry_shortest = False  # next planned episode: the shortest plans first, not the remembered one
-        self.shortest_retry: str | None = None  # how that try ended: "worked" or "failed"
+        self._cached_pairs: set[Pair] = set()
+
+    @classmethod
+    def from_knowledge(cls, task: Task, settings: LearnerSettings, knowledge: Knowledge) -> Learner:
+        """A learner for ``task`` that starts from carried-over ``knowledge`` instead of from nothing.
+
+        The model, the circular variables, the failure counts, the switching landmarks and the plan
+        that worked are taken as they are; the evidence episodes are abstracted over the state space
+        built from them; the acceleration fields serve until the first episode's samples re-fit them.
+
+        :param task: the task to learn now.
+        :param settings: the run's settings.
+        :param knowledge: what is carried over (:class:`~qreason.knowledge.Knowledge`).
+        """
+        learner = cls(task, settings)
+        learner.model = knowledge.model
+        learner._circular = set(knowledge.circular)
+        learner.prior_traces = list(knowledge.evidence)
+        if knowledge.evidence_dt_s is not None:
+            learner.prior_dt_s = knowledge.evidence_dt_s
+        learner.transitions = TransitionTable(failed=dict(knowledge.failed))
+        learner.memory.switches = list(knowledge.switches)
+        learner.memory.remembered = knowledge.remembered
+        learner.memory.retry_shortest = knowledge.retry_shortest
+        learner.fields = dict(knowledge.fields)
+        learner.top_speeds = dict(knowledge.top_speeds)
+        learner.experiment_episodes = knowledge.experimentation
+        learner.model_check = knowledge.model_check
+        learner.transferred_from = knowledge.origin
+        if knowledge.model is not None:
+            learner.space = learner._space_for(knowledge.model)
+            learner._abstract_evidence()
+            learner._update_preferred()
+        return learner
 
     # -- checkpoints ---------------------------------------------------------------------------
     _TRANSIENT = ("task", "_planner", "_planner_key", "_plant", "_cache", "_cached_pairs")
@@ -215,22 +150,23 @@ class Learner:
     @classmethod
     def from_state(cls, task: Task, state: dict[str, Any]) -> Learner:
         """A learner continuing from :meth:`state` on ``task``."""
-        settings = state["settings"]
-        for name, old in (("alternate_experiments", False), ("max_experimentation", settings.experimentation)):
-            if name not in settings.__dict__:  # a checkpoint from before the field: keep the run as it was
-                object.__setattr__(settings, name, old)
-        if "capture" not in settings.execution.__dict__:
-            object.__setattr__(settings.execution, "capture", False)
-        learner = cls(task, settings)
+        learner = cls(task, state["settings"])
         learner.__dict__.update(state)
-        if isinstance(learner.remembered, int):  # checkpoints before 0.2 kept an episode index
-            learner.remembered = learner.traces[learner.remembered]
         return learner
 
     @property
     def circular(self) -> set[str]:
         """The variables discovered to be circular."""
         return set(self._circular)
+
+    @property
+    def switches(self) -> list[SwitchingLandmark]:
+        """The switching landmarks discovered (or carried over), the one being tuned first."""
+        return self.memory.switches
+
+    def preferred_plan(self) -> list[str] | None:
+        """The plan that worked, re-expressed over the current state space (``None``: none yet)."""
+        return self.memory.preferred
 
     # -- the loop ------------------------------------------------------------------------------
     @property
@@ -245,23 +181,22 @@ class Learner:
         if self.episode < self.experiment_episodes:
             trace = self._experiment()
         else:
-            preferred = None if self.retry_shortest else self.preferred_plan()
+            assert self.space is not None and self.model is not None
+            self._update_preferred()
+            preferred = self.memory.plan_for_episode()
             used_preferred = preferred is not None
-            if self.switches:
-                self._trial_u = self.switches[0].tuner.value
-            trace = run_planned_episode(
-                self.task, self.space, self.model, self._plans_source(), self.executor(),  # type: ignore[arg-type]
+            trace = PlannedEpisode(
+                self.task, self.space, self.model, self._plans_source(), self.executor(),
                 self.settings.execution, self.rng, plant=self._plant, preferred=preferred,
-            )
+            ).run()
         self._feedback(trace)
-        if trace.kind == "planned" and self.retry_shortest:
-            self._after_shortest_retry(trace)
-        elif trace.kind == "planned":
-            self._learn_switch(trace, used_preferred)
+        if trace.kind == "planned":
+            self.memory.after_episode(trace, used_preferred, self.space, self.task.domain)
         if self.episode >= self.experiment_episodes:
             self.refine()
             if self.episode == self.experiment_episodes and self._needs_more_experiments():
                 self.experiment_episodes += 1
+        self._update_preferred()
         summary = EpisodeSummary(
             episode=self.episode,
             kind=trace.kind,
@@ -273,6 +208,14 @@ class Learner:
         )
         self.summaries.append(summary)
         return summary
+
+    def _update_preferred(self) -> None:
+        """Keep the plan that worked expressed over the current space (data for the next episode and the writers)."""
+        if self.memory.remembered is not None and self.space is not None:
+            self.memory.update_preferred(self.space, self.task.domain,
+                                         lambda goal: self.planner().knowledge(goal).edges)
+        else:
+            self.memory.preferred = None
 
     def _needs_more_experiments(self) -> bool:
         """Whether the model just induced from the experiments has a boundary the samples do not support."""
@@ -354,7 +297,7 @@ class Learner:
         regions are learned again from all labels).
         """
         domain = self.task.domain
-        periods = {n: domain.variable(n).span for n in sorted(self._circular)}
+        periods = {n: span for n in sorted(self._circular) if (span := domain.variable(n).span) is not None}
         units = {v.name: v.unit for v in domain.variables}
         settings = make_settings(
             [c.name for c in domain.controls], list(self.task.dependents), list(self.task.conditional),
@@ -363,9 +306,10 @@ class Learner:
         if self.induction is None or self.induction.settings != settings:
             self.samples = self._samples_of(self.traces, 0)
             self.induction = induce_full(self.samples, settings, self.rng)
-            transferred = self.model_check is not None and self.model is not None
-            if transferred and self.induction.agreement(self.model) >= self.model_check:  # type: ignore[operator]
-                self.induction = self.induction.with_model(self.model)  # the evidence agrees: keep it
+            carried = self.model
+            if (self.model_check is not None and carried is not None
+                    and self.induction.agreement(carried) >= self.model_check):
+                self.induction = self.induction.with_model(carried)  # the evidence agrees: keep it
         else:
             done = int(self.samples["episode"].max()) + 1 if self.samples is not None else 0
             if done < len(self.traces):
@@ -406,68 +350,6 @@ class Learner:
         for sw in self.switches:
             space = space.with_landmark(sw.variable, sw.value)
         return space
-
-    # -- landmark discovery and the plan that worked ---------------------------------------------
-    def preferred_plan(self) -> list[str] | None:
-        """The plan that worked, re-expressed over the current state space (``None``: none yet)."""
-        if self.remembered is None or self.space is None:
-            return None
-        known = self._preferred_key
-        if known is None or known[0] is not self.remembered or known[1] != self.space:
-            path = executed_path(self.space, self.task.domain, self.remembered)
-            self._preferred = (straight_into_goal(path[0], self.planner().knowledge(path[0][-1]).edges)
-                               if path is not None else None)
-            self._preferred_key = (self.remembered, self.space)
-        return self._preferred
-
-    def _learn_switch(self, trace: EpisodeTrace, used_preferred: bool) -> None:
-        """Discover a switching landmark where a plan turned short, or tune the one there is."""
-        reached = any(p.outcome == "goal" for p in trace.plans)
-        if self.switches:
-            sw = self.switches[0]
-            passed = used_preferred and self.space is not None and trial_passed(self.space, trace)
-            if used_preferred:
-                sw.tuner.record(self._trial_u, passed)
-                log.info("switch %s at u=%.3f: %s", sw.variable, self._trial_u, "passed" if passed else "failed")
-            if passed and not sw.tuner.converged:  # tuned: the plan that worked stays the one remembered
-                self.remembered = trace
-            return
-        if not (self.settings.discover_landmarks and reached and self.space is not None):
-            return
-        if executed_path(self.space, self.task.domain, trace, allow_loops=False) is None:
-            return  # the way to the goal went round in circles: not a plan worth keeping
-        for record in trace.plans:
-            found = self._turned_short(record)
-            if found is not None:
-                self.switches.append(found)
-                self.remembered = trace
-                log.info("discovered a switching landmark on %s: %s", found.variable, found.reason())
-                return
-
-    def _after_shortest_retry(self, trace: EpisodeTrace) -> None:
-        """A transferred run tried the planner's shortest plans once (the evidence that they fail came
-        from another plant). If the episode reached the goal by a loop-free way shorter than the
-        remembered plan, and no step on the way turned short of its landmark (the failure a
-        switching landmark answers), the landmarks are not needed here and that episode becomes
-        the plan that worked; otherwise everything stays."""
-        self.retry_shortest = False
-        remembered = self.preferred_plan()
-        path = executed_path(self.space, self.task.domain, trace, allow_loops=False) if self.space else None
-        worked = (path is not None and (remembered is None or len(path[0]) < len(remembered))
-                  and all(self._turned_short(record) is None for record in trace.plans))
-        self.shortest_retry = "worked" if worked else "failed"
-        if worked and self.switches:
-            log.info("a shorter way reached the goal on this plant: dropping %d switching landmark(s)",
-                     len(self.switches))
-            self.dropped_switches = list(self.switches)
-            self.switches = []
-            self.remembered = trace
-
-    def _turned_short(self, record: PlanRecord) -> SwitchingLandmark | None:
-        """:func:`~qreason.switching.turned_short` with this run's space, domain and tuning settings."""
-        assert self.space is not None
-        return turned_short(self.space, self.task.domain, record, self.settings.switch_tolerance,
-                            self.settings.switch_margin)
 
     def _fit_fields(self) -> None:
         """The reachable-acceleration field of every chain, and the top speeds seen."""
@@ -512,12 +394,14 @@ class Learner:
         elif set(observed.observed) != self._cached_pairs:
             # same space and model, new observations: flipped as externals (multi-shot), no re-grounding
             self._planner.update(observed)
+            assert self._cache is not None
             self._cache.clear()
             self._cached_pairs = set(observed.observed)
         return self._planner
 
     def _plans_source(self) -> _CachedPlans:
         self.planner()
+        assert self._cache is not None
         return self._cache
 
     def chains(self) -> list[Chain]:

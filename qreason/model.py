@@ -101,8 +101,7 @@ class Region:
         """Whether a numeric state (variable -> value) lies inside the region."""
         for name, (low, high) in self.conditions.items():
             v = values[name]
-            wraps = low is not None and high is not None and low > high
-            if wraps:
+            if low is not None and high is not None and low > high:  # wraps
                 if not (v >= low or v < high):
                     return False
             elif (low is not None and v < low) or (high is not None and v >= high):

@@ -359,8 +359,8 @@ class StateSpace:
                 low = -math.inf if var.low is None else var.low
                 high = math.inf if var.high is None else var.high
                 marks.update(b for b in (low, high) if math.isfinite(b))
-            kind = {"velocity": var.name in velocities, "band": var.band}
-            spaces.append(QuantitySpace(var.name, var.unit, tuple(_dedupe(marks)), low, high, **kind))
+            spaces.append(QuantitySpace(var.name, var.unit, tuple(_dedupe(marks)), low, high,
+                                        velocity=var.name in velocities, band=var.band))
         space = cls(tuple(spaces), tuple(domain.derivatives), tuple(c.name for c in domain.controls))
         return space.with_circular(circular) if circular else space
 
@@ -447,7 +447,7 @@ class StateSpace:
         """Every state, sorted."""
         return [QualitativeState(vals) for vals in itertools.product(*(qs.values() for qs in self.spaces))]
 
-    def locate(self, values: Sequence[float] | Mapping[str, float]) -> QualitativeState:
+    def locate(self, values: Sequence[float] | np.ndarray | Mapping[str, float]) -> QualitativeState:
         """The qualitative state of a numeric state.
 
         :param values: one number per variable, in column order, or a name -> number mapping.

@@ -18,14 +18,12 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
 
+from qreason.defaults import SWITCH_TOLERANCE
+from qreason.domain import Domain
 from qreason.errors import InputError
-
-if TYPE_CHECKING:
-    from qreason.domain import Domain
-    from qreason.episode import EpisodeTrace, PlanRecord
-    from qreason.statespace import StateSpace
+from qreason.records import EpisodeTrace, PlanRecord
+from qreason.statespace import StateSpace
 
 __all__ = ["SwitchingLandmark", "Bisection", "turned_short", "caught_at_goal", "trial_passed", "straight_into_goal"]
 
@@ -44,7 +42,7 @@ class Bisection:
 
     good: float = 0.0
     bad: float = 1.0
-    tolerance: float = 0.02
+    tolerance: float = SWITCH_TOLERANCE
     margin: float = 0.0
     backoff: float = 0.02
     history: list[tuple[float, bool]] = field(default_factory=list)
@@ -160,7 +158,7 @@ class SwitchingLandmark:
         )
 
 
-def turned_short(space: StateSpace, domain: Domain, record: PlanRecord, tolerance: float = 0.02,
+def turned_short(space: StateSpace, domain: Domain, record: PlanRecord, tolerance: float = SWITCH_TOLERANCE,
                  margin: float = 0.0) -> SwitchingLandmark | None:
     """A switching landmark if ``record`` failed because the motion turned short of its landmark.
 

@@ -38,12 +38,14 @@ import dataclasses
 import math
 from typing import Any
 
+from qreason.domains import get_task
 from qreason.errors import InputError
-from qreason.learner import Learner, LearnerSettings
+from qreason.knowledge import Knowledge
+from qreason.learner import Learner
 from qreason.model import QualitativeModel, model_changes
+from qreason.records import LearnerSettings
 from qreason.statespace import StateSpace
 from qreason.task import Task
-from qreason.transitions import TransitionTable
 
 __all__ = ["MODEL_CHECK", "compatibility_problems", "plan_shape", "transfer_learner", "transfer_report"]
 
@@ -130,8 +132,6 @@ def transfer_learner(
         plan that worked. ``False``: keep the plan and landmarks, re-checked (``--keep-plan``).
     :raises InputError: the source has no model yet, or its domain is not compatible.
     """
-    from sim.domains import get_task
-
     if state.get("model") is None or state.get("space") is None:
         raise InputError(f"{folder}: the run has no model yet; --init-from needs a run past its experimentation")
     source_task = get_task(meta["domain"], meta.get("plant"))
@@ -140,28 +140,12 @@ def transfer_learner(
         raise InputError(f"--init-from {folder}: its domain {meta['domain']!r} does not match {target.name!r} "
                          f"({'; '.join(problems)}); transfer needs the same variables, chains, controls and goal")
     source = Learner.from_state(source_task, state)
-    learner = Learner(target, settings)
-    learner.model = source.model
-    learner._circular = set(source.circular)
     if source.prior_traces and not math.isclose(source.prior_dt_s, source_task.domain.dt_s):
         raise InputError(f"--init-from {folder}: the run was itself transferred from a plant with another step "
                          "time; transfer from its source instead")
-    learner.prior_traces = list(source.prior_traces) + list(source.traces)
-    learner.prior_dt_s = source_task.domain.dt_s
-    learner.transitions = TransitionTable(failed=dict(source.transitions.failed))
-    learner.switches = [dataclasses.replace(sw, tuner=sw.tuner.reopen(margin=settings.switch_margin),
-                                            transferred=True) for sw in source.switches]
-    learner.remembered = source.remembered
-    learner.fields = dict(source.fields)
-    learner.top_speeds = dict(source.top_speeds)
-    learner.experiment_episodes = 0
-    learner.model_check = model_check
-    learner.retry_shortest = retry_shortest and bool(source.switches)
-    learner.space = learner._space_for(source.model)
-    learner._abstract_evidence()
+    assert source.space is not None and source.model is not None
     source_plan = source.preferred_plan()
-    assert source.space is not None
-    learner.transferred_from = {
+    origin = {
         "folder": str(folder),
         "domain": meta["domain"],
         "plant": meta.get("plant") or {},
@@ -173,7 +157,23 @@ def transfer_learner(
         "values_per_variable": [len(source.space.space(v).values()) for v in source.space.names],
         "landmarks": [{"variable": sw.variable, "value": sw.value, "u": sw.tuner.value} for sw in source.switches],
     }
-    return learner
+    knowledge = Knowledge(
+        model=source.model,
+        circular=source.circular,
+        evidence=list(source.prior_traces) + list(source.traces),
+        evidence_dt_s=source_task.domain.dt_s,
+        failed=dict(source.transitions.failed),
+        switches=[dataclasses.replace(sw, tuner=sw.tuner.reopen(margin=settings.switch_margin), transferred=True)
+                  for sw in source.switches],
+        remembered=source.memory.remembered,
+        fields=dict(source.fields),
+        top_speeds=dict(source.top_speeds),
+        model_check=model_check,
+        retry_shortest=retry_shortest and bool(source.switches),
+        experimentation=0,
+        origin=origin,
+    )
+    return Learner.from_knowledge(target, settings, knowledge)
 
 
 def transfer_report(learner: Learner) -> dict[str, Any]:
@@ -197,7 +197,7 @@ def transfer_report(learner: Learner) -> dict[str, Any]:
     tolerance = learner.settings.boundary_tolerance
     changes = model_changes(source_model, learner.model, tolerance) if learner.model is not None else None
     share = learner.induction.agreement(source_model) if learner.induction is not None else None
-    plan = learner.preferred_plan()
+    plan = learner.preferred_plan()  # kept up to date by the learner: read, not computed
     assert learner.space is not None
     before = iter(origin["landmarks"])
     landmarks = []
@@ -222,7 +222,7 @@ def transfer_report(learner: Learner) -> dict[str, Any]:
             and [len(learner.space.space(v).values()) for v in learner.space.names] == origin["values_per_variable"]
         ),
         "first_balanced_episode": first,
-        "shortest_retry": learner.shortest_retry,
+        "shortest_retry": learner.memory.shortest_retry,
         "landmarks": landmarks,
-        "landmarks_dropped": [{"variable": sw.variable, "value": sw.value} for sw in learner.dropped_switches],
+        "landmarks_dropped": [{"variable": sw.variable, "value": sw.value} for sw in learner.memory.dropped],
     }

@@ -240,8 +240,8 @@ class TransitionTable:
         table = cls()
         for fact in select(symbols, Observed):
             table.add(fact.src, fact.dst, Action.parse(fact.action), fact.count)
-        for fact in select(symbols, Failed):
-            table.add_failure(fact.src, fact.dst, fact.count)
+        for failed in select(symbols, Failed):
+            table.add_failure(failed.src, failed.dst, failed.count)
         return table
 
     @classmethod

@@ -255,9 +255,9 @@ class CartPole:
         if self._fast is None:
             x, u, out = np.zeros(4), np.zeros(1), np.zeros(4)
             buffer, evaluate = self._step_fn.buffer()
-            buffer.set_arg(0, memoryview(x))
-            buffer.set_arg(1, memoryview(u))
-            buffer.set_res(0, memoryview(out))
+            buffer.set_arg(0, memoryview(x))  # type: ignore[arg-type]  # an ndarray is a buffer
+            buffer.set_arg(1, memoryview(u))  # type: ignore[arg-type]
+            buffer.set_res(0, memoryview(out))  # type: ignore[arg-type]
             self._fast = (x, u, out, evaluate, buffer)
         return self._fast
 

@@ -16,12 +16,12 @@ from pathlib import Path
 import pytest
 
 from qreason.cli import main
-from qreason.domainfile import domain_settings, load_description, load_task, shipped_domains
-from qreason.episode import ExecutionSettings
+from qreason.domainfile import domain_settings, load_description, load_task
+from qreason.domains import get_task, shipped_domains
 from qreason.errors import InputError
 from qreason.expression import Expression
 from qreason.learner import Learner, LearnerSettings
-from sim.domains import cartpole_task, get_task
+from qreason.records import ExecutionSettings
 
 PENDULUM = shipped_domains()["pendulum"].read_text(encoding="utf-8")
 
@@ -99,7 +99,7 @@ def _write(tmp_path: Path, text: str, name: str = "bad.toml") -> Path:
         ("last_s = 2.5", "last_s = 99", "success.last_s"),
         ('from = "observation"', 'from = "nowhere"', "initial.from"),
         ("hold_s = [0.05, 0.5]", "hold_s = [0.5, 0.05]", "experiment.hold_s"),
-        ('gymnasium = "Pendulum-v1"', 'gymnasium = "Pendulum-v1"\nfactory = "sim.domains:CartPolePlant"', "plant"),
+        ('gymnasium = "Pendulum-v1"', 'gymnasium = "Pendulum-v1"\nfactory = "sim.plant:CartPolePlant"', "plant"),
         ("discover_landmarks = false", "discover_landmark = false", "learner.discover_landmark"),
         ('bars_last = "next_step"', 'bars_last = "forever"', "bars_last"),
         ("band = 0.15", 'band = "radians(obs[0])"', "variables[1].band"),
@@ -150,7 +150,7 @@ def test_shipped_descriptions_and_get_task():
 
 def test_cartpole_comes_from_its_description_with_the_papers_values():
     task = get_task("cartpole")
-    assert task == cartpole_task() or task.domain == cartpole_task().domain
+    assert task == get_task("cartpole") or task.domain == get_task("cartpole").domain
     d = task.domain
     assert d.initial == {"theta": -math.pi, "theta_dot": 0.0} and d.goal == {"theta": 0.0, "theta_dot": 0.0}
     assert [v.band for v in d.variables] == [math.radians(2.0), 0.3] and d.dt_s == 0.02

@@ -7,13 +7,16 @@ import math
 import numpy as np
 import pytest
 
-from qreason.episode import ExecutionSettings, run_planned_episode, step_goal
+from qreason.domains import get_task
+from qreason.episode import run_planned_episode
 from qreason.learner import Learner, LearnerSettings
-from sim.domains import CartPolePlant, cartpole_task
+from qreason.records import ExecutionSettings
+from qreason.targets import step_goal
+from sim.plant import CartPolePlant
 
 
 def _train(seed: int, episodes: int, **settings) -> Learner:
-    learner = Learner(cartpole_task(), LearnerSettings(seed=seed, **settings))
+    learner = Learner(get_task("cartpole"), LearnerSettings(seed=seed, **settings))
     for _ in range(episodes):
         learner.run_episode()
     return learner
@@ -61,7 +64,7 @@ def test_failed_transition_leads_to_the_swinging_plan(trained):
 
 def test_executor_holds_the_balanced_state_for_10_s(trained):
     """From the balanced state (inside the goal's bands), the goal's own plan keeps |theta| < 10 deg for 10 s."""
-    task = cartpole_task()
+    task = get_task("cartpole")
 
     class NearlyUp(CartPolePlant):
         def reset(self, rng):
@@ -106,7 +109,7 @@ def test_literal_variant_uses_observed_transitions_only():
 
 def test_state_round_trip_continues_identically():
     a = _train(2, 4)
-    b = Learner.from_state(cartpole_task(), _train(2, 3).state())
+    b = Learner.from_state(get_task("cartpole"), _train(2, 3).state())
     b.run_episode()
     assert [s.reward for s in a.summaries] == [s.reward for s in b.summaries]
 
@@ -117,9 +120,8 @@ def test_experiments_on_while_a_region_boundary_is_unsupported():
     learner experiments on (a fourth episode leaves a 21 deg gap, a fifth 11 deg), the boundary
     lands near -90 deg and the first planned episode balances; held to three experiments it does
     not."""
-    from sim.cartpole import CartPoleParams
 
-    task = cartpole_task(CartPoleParams(force_noise_n=20.0))
+    task = get_task("cartpole", {"force_noise_n": 20.0})
     adaptive = Learner(task, LearnerSettings(seed=13))
     fixed = Learner(task, LearnerSettings(seed=13, max_experimentation=3))
     for _ in range(6):
@@ -159,7 +161,7 @@ def test_a_swing_past_the_goal_inside_the_hold_band_is_caught():
     assert caught.summaries[-1].balanced
     assert any(p["outcome"] == "goal" for p in caught.summaries[-1].plans)
     settings = LearnerSettings(seed=9)
-    loose = Learner(cartpole_task(), replace(settings, execution=replace(settings.execution, capture=False)))
+    loose = Learner(get_task("cartpole"), replace(settings, execution=replace(settings.execution, capture=False)))
     for _ in range(4):
         loose.run_episode()
     assert not loose.summaries[-1].balanced
@@ -172,9 +174,8 @@ def test_experiments_alternate_the_first_push():
     under 20 N noise drew three schedules that all push right first."""
     from dataclasses import replace
 
-    from sim.cartpole import CartPoleParams
 
-    task = cartpole_task(CartPoleParams(force_noise_n=20.0))
+    task = get_task("cartpole", {"force_noise_n": 20.0})
     settings = LearnerSettings(seed=9)
     alternating = Learner(task, settings)
     plain = Learner(task, replace(settings, alternate_experiments=False))

@@ -8,9 +8,9 @@ import math
 import numpy as np
 import pytest
 
-from qreason.domainfile import domain_settings, load_task, shipped_domains
+from qreason.domainfile import domain_settings, load_task
+from qreason.domains import get_task, shipped_domains
 from qreason.learner import Learner, LearnerSettings
-from sim.domains import get_task
 
 PENDULUM = shipped_domains()["pendulum"].read_text(encoding="utf-8")
 
@@ -157,7 +157,7 @@ SCRIPT = [(-1.5, 0.5), (-1.5, 0.0), (-1.5, 0.5), (-1.5, 0.0), (-1.5, 0.0), (-1.5
 
 @pytest.mark.parametrize("bars_last", ["episode", "next_step"])
 def test_bars_last_the_episode_or_until_the_next_successful_step(bars_last):
-    from qreason.episode import ExecutionSettings
+    from qreason.records import ExecutionSettings
 
     a, b = (S1, "0/pos"), (S1, "0..180/pos")
     planner = _Planner([[S1, "0/pos", "0/zero"], [S2, S1, "0..180/pos", "0..180/zero", "0/zero"],
@@ -169,8 +169,9 @@ def test_bars_last_the_episode_or_until_the_next_successful_step(bars_last):
 
 
 def test_creeping_transitions_are_barred_softly():
-    from qreason.episode import ExecutionSettings, creeping_transitions
+    from qreason.records import ExecutionSettings
     from qreason.statespace import StateSpace
+    from qreason.targets import creeping_transitions
 
     space = StateSpace.from_domain(get_task("pendulum").domain, circular=["theta"])
     creeping = creeping_transitions(space)

@@ -7,12 +7,12 @@ import math
 import numpy as np
 import pytest
 
-from qreason.episode import PlanRecord
+from qreason.domains import get_task
 from qreason.explain import explain
 from qreason.learner import Learner, LearnerSettings
 from qreason.planner import situation_facts
+from qreason.records import PlanRecord
 from qreason.switching import Bisection, SwitchingLandmark, caught_at_goal, straight_into_goal
-from sim.domains import cartpole_task
 
 
 @pytest.mark.parametrize("threshold", [0.13, 0.5, 0.871, 0.99])
@@ -64,7 +64,7 @@ def test_switching_landmark_value_and_reason():
 
 @pytest.fixture(scope="module")
 def discovered() -> Learner:
-    learner = Learner(cartpole_task(), LearnerSettings(seed=0))
+    learner = Learner(get_task("cartpole"), LearnerSettings(seed=0))
     for _ in range(4):
         learner.run_episode()
     return learner
@@ -79,7 +79,7 @@ def test_split_happens_when_a_step_turns_short(discovered):
     assert sw.turn == pytest.approx(first["failed_values"][0])
     lo, hi = sorted((sw.far_end, sw.aimed))
     assert lo < sw.turn < hi  # the turn lies inside the interval, short of the aimed landmark
-    assert discovered.remembered is discovered.traces[3]  # the episode whose plans reached the goal
+    assert discovered.memory.remembered is discovered.traces[3]  # the episode whose plans reached the goal
 
 
 def test_split_never_happens_otherwise(discovered):
@@ -94,11 +94,11 @@ def test_split_never_happens_otherwise(discovered):
     into_other = PlanRecord(0, {}, "failed", (f"{names[1]}/pos", f"{low}/pos"), failed_into=f"{names[1]}/neg",
                             failed_values=[-2.0, -0.5])
     for record in (overshoot, stuck, success, into_other):
-        assert discovered._turned_short(record) is None
+        assert discovered.memory.turned_short(discovered.space, discovered.task.domain, record) is None
     short = PlanRecord(0, {}, "failed", (f"{names[1]}/pos", f"{low}/pos"), failed_into=f"{names[1]}/zero",
                        failed_values=[-1.65, 0.1])
-    assert discovered._turned_short(short) is not None
-    plain = Learner(cartpole_task(), LearnerSettings(seed=0, discover_landmarks=False))
+    assert discovered.memory.turned_short(discovered.space, discovered.task.domain, short) is not None
+    plain = Learner(get_task("cartpole"), LearnerSettings(seed=0, discover_landmarks=False))
     for _ in range(5):
         plain.run_episode()
     assert plain.switches == []
@@ -128,7 +128,7 @@ def test_landmark_appears_in_facts_and_explain(discovered):
 
 
 def test_tuning_reaches_near_optimal_reward_without_using_rewards():
-    learner = Learner(cartpole_task(), LearnerSettings(seed=0))
+    learner = Learner(get_task("cartpole"), LearnerSettings(seed=0))
     for _ in range(16):
         learner.run_episode()
     sw = learner.switches[0]

@@ -9,11 +9,12 @@ import pickle
 import numpy as np
 import pytest
 
+from qreason.domains import get_task
 from qreason.errors import InputError
 from qreason.learner import Learner, LearnerSettings
 from qreason.transfer import compatibility_problems, plan_shape, transfer_learner, transfer_report
 from sim.cartpole import CartPoleParams
-from sim.domains import CartPolePlant, cartpole_task, get_task
+from sim.plant import CartPolePlant
 
 LONG = {"pole_length_m": 2.0, "pole_mass_kg": 0.5, "cart_mass_kg": 5.0}
 SHORT = {"pole_length_m": 0.5, "max_speed_rad_s": 8.886}  # the speed cap scaled with sqrt(g / l)
@@ -23,7 +24,7 @@ META = {"domain": "cartpole", "plant": {}}
 @pytest.fixture(scope="module")
 def source() -> Learner:
     """Seed 0 on the paper's plant: the landmark is discovered in episode 4 and tuned afterwards."""
-    learner = Learner(cartpole_task(), LearnerSettings(seed=0))
+    learner = Learner(get_task("cartpole"), LearnerSettings(seed=0))
     for _ in range(12):
         learner.run_episode()
     assert learner.switches and learner.switches[0].tuner.converged
@@ -112,7 +113,7 @@ class _ReversedForce(CartPolePlant):
 
 
 def test_a_contradicted_model_is_replaced(source):
-    task = dataclasses.replace(cartpole_task(CartPoleParams()), make_plant=lambda: _ReversedForce(CartPoleParams()))
+    task = dataclasses.replace(get_task("cartpole"), make_plant=lambda: _ReversedForce(CartPoleParams()))
     assert compatibility_problems(source.task, task) == []  # nothing in the description tells
     learner = transfer_learner(META, _state(source), task, LearnerSettings(seed=3), "src")
     learner.run_episode()
@@ -137,10 +138,10 @@ def test_incompatible_domains_are_refused(source):
 
 
 def test_a_run_without_a_model_cannot_seed_a_transfer():
-    young = Learner(cartpole_task(), LearnerSettings(seed=0))
+    young = Learner(get_task("cartpole"), LearnerSettings(seed=0))
     young.run_episode()  # experimentation only
     with pytest.raises(InputError, match="no model yet"):
-        transfer_learner(META, _state(young), cartpole_task(), LearnerSettings(), "young")
+        transfer_learner(META, _state(young), get_task("cartpole"), LearnerSettings(), "young")
 
 
 def test_plan_shape_ignores_where_a_landmark_sits(source):
@@ -169,15 +170,3 @@ def test_report_tells_transferred_dropped_and_new_landmarks_apart(source):
     assert [m["value"] for m in report["landmarks_dropped"]] == [pytest.approx(source.switches[0].value)]
     (mark,) = report["landmarks"]
     assert mark["transferred"] is False and mark["source_value"] is None
-
-
-def test_a_checkpoint_from_before_the_new_settings_resumes_as_it_ran():
-    learner = Learner(cartpole_task(), LearnerSettings(seed=0))
-    learner.run_episode()
-    state = _state(learner)
-    for name in ("alternate_experiments", "max_experimentation"):
-        vars(state["settings"]).pop(name)
-    vars(state["settings"].execution).pop("capture")
-    resumed = Learner.from_state(cartpole_task(), state)
-    assert resumed.settings.alternate_experiments is False
-    assert resumed.settings.experiment_limit == 3 and resumed.settings.execution.capture is False

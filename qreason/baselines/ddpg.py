@@ -196,7 +196,7 @@ class _EpisodeRecorder(gym.Wrapper):
             self.rewards.append(float(np.mean(self._step_rewards)))
             self.balanced.append(len(window) == BALANCE_WINDOW_STEPS
                                  and max(window) <= math.radians(UPRIGHT_TOLERANCE_DEG))
-        return obs, r, terminated, truncated, info
+        return obs, float(r), terminated, truncated, info
 
 
 def make_env(params: CartPoleParams | None = None, scale_observations: bool = False) -> gym.Env:
@@ -229,8 +229,9 @@ def build_ddpg(env: gym.Env, config: DDPGConfig, seed: int, buffer_size: int) ->
     import torch
     from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckActionNoise
 
-    n_actions = int(np.prod(env.action_space.shape))
+    n_actions = int(np.prod(env.action_space.shape or (1,)))
     mean, sigma = np.zeros(n_actions), config.noise_sigma * np.ones(n_actions)
+    noise: NormalActionNoise | OrnsteinUhlenbeckActionNoise | None
     if config.noise == "normal":
         noise = NormalActionNoise(mean, sigma)
     elif config.noise == "ou":

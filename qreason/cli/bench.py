@@ -40,8 +40,8 @@ def _bound(args: argparse.Namespace, out: Path) -> float | None:
     cached = out / "bound.json"
     if cached.is_file():
         return float(json.loads(cached.read_text())["bound"])
-    from qreason.bound import optimal_bound
     from qreason.io import atomic_write_json
+    from sim.bound import optimal_bound
 
     result = optimal_bound(n_starts=3)
     atomic_write_json(cached, result.to_json())

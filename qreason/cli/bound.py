@@ -7,6 +7,7 @@ import dataclasses
 import math
 import sys
 from pathlib import Path
+from typing import Any
 
 from qreason.errors import InputError
 from qreason.io import atomic_write_json, ensure_dir
@@ -35,13 +36,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-def _params_type() -> type:
+def _params_type() -> Any:
     from sim.cartpole import CartPoleParams
 
     return CartPoleParams
 
 
-def parse_params(items: list[str]) -> object:
+def parse_params(items: list[str]) -> Any:
     """Build a ``CartPoleParams`` from ``NAME=VALUE`` strings; raise ``InputError`` on a bad one.
 
     :param items: the ``--params`` values.
@@ -92,8 +93,8 @@ def run(args: argparse.Namespace) -> int:
     params = parse_params(args.params)
     out = ensure_dir(args.out)
 
-    from qreason.bound import StartResult, optimal_bound
     from qreason.plots.bound import plot_bound
+    from sim.bound import StartResult, optimal_bound
 
     print(f"solving the swing-up from {n_starts} initial guesses (IPOPT, tol 1e-12); the best is kept")
     print(_ROW.format("start", "IPOPT status", "iter", "time [s]", "reward", "replay", "upright [s]"))

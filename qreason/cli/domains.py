@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import argparse
 
-from qreason.domainfile import load_description, shipped_domains, shipped_path
+from qreason.domainfile import load_description
+from qreason.domains import shipped_domains, shipped_path
 
 
 def register(sub: argparse._SubParsersAction) -> None:

@@ -67,8 +67,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _settings(args: argparse.Namespace):
-    from qreason.episode import ExecutionSettings
-    from qreason.learner import LearnerSettings
+    from qreason.records import ExecutionSettings, LearnerSettings
 
     if args.episodes is not None and args.episodes < 1:
         raise InputError(f"--episodes must be >= 1, got {args.episodes}")
@@ -92,12 +91,12 @@ def run(args: argparse.Namespace) -> int:
     """Train, showing progress, and write the run folder."""
     from tqdm import tqdm
 
-    from qreason.domainfile import domain_settings, shipped_domains
+    from qreason.domainfile import domain_settings
+    from qreason.domains import get_task, parse_plant, shipped_domains
     from qreason.learner import Learner
     from qreason.planner import Planner
     from qreason.runfolder import load_checkpoint, save_checkpoint, write_run
     from qreason.transfer import transfer_learner
-    from sim.domains import get_task, parse_plant
 
     if args.keep_plan and not args.init_from:
         raise InputError("--keep-plan goes with --init-from RUN_DIR (it keeps the source run's plan)")

@@ -16,7 +16,7 @@ import numpy as np  # noqa: E402
 from qreason.io import atomic_savefig  # noqa: E402
 
 if TYPE_CHECKING:
-    from qreason.bound import BoundResult
+    from sim.bound import BoundResult
 
 __all__ = ["plot_bound"]
 
@@ -40,7 +40,7 @@ def plot_bound(result: BoundResult, path: str | os.PathLike[str]) -> Path:
     the upright band and the swing-up time. Middle: ``theta_dot`` (deg/s) with the speed limit.
     Bottom: the force (N) as a step function with the force limit.
 
-    :param result: the bound from :func:`qreason.bound.optimal_bound`.
+    :param result: the bound from :func:`sim.bound.optimal_bound`.
     :param path: the image file (format from the suffix).
     """
     params = result.params

@@ -89,7 +89,7 @@ def plot_plans(
             if moving:
                 (x0, y0), (x1, y1) = where[step.src], where[step.dst]
                 if abs(x1 - x0) > 1:
-                    x1 = x0 + (0.5 if x0 > x1 else -0.5)
+                    x1 = x0 + (0.5 if x0 > x1 else -0.5)  # type: ignore[assignment]
                 ax.text(
                     (x0 + x1) / 2,
                     (y0 + y1) / 2 + 0.12,

@@ -1,4 +1,4 @@
-"""Tests of the optimal-control bound (``qreason.bound``) and ``qreason bound``."""
+"""Tests of the optimal-control bound (``sim.bound``) and ``qreason bound``."""
 
 from __future__ import annotations
 
@@ -8,8 +8,11 @@ import math
 import numpy as np
 import pytest
 
-from qreason import bound as bound_mod
-from qreason.bound import (
+from qreason.cli import main
+from qreason.cli.bound import parse_params
+from qreason.errors import InputError
+from sim import bound as bound_mod
+from sim.bound import (
     InitialGuess,
     StartResult,
     back_swing_guess,
@@ -18,9 +21,6 @@ from qreason.bound import (
     optimal_bound,
     swing_up_time_s,
 )
-from qreason.cli import main
-from qreason.cli.bound import parse_params
-from qreason.errors import InputError
 from sim.cartpole import CartPole, CartPoleParams, wrap_angle
 
 

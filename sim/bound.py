@@ -210,7 +210,7 @@ def cosine_ramp_guess(params: CartPoleParams, ramp_s: float, far_way: bool = Fal
     """
     steps = params.episode_steps
     time_s = np.arange(steps + 1) * params.dt_s
-    theta0 = wrap_angle(params.initial_theta_rad)
+    theta0 = float(wrap_angle(params.initial_theta_rad))
     target = _targets(theta0)[1 if far_way else 0]
     frac = np.clip(time_s / ramp_s, 0.0, 1.0)
     theta = theta0 + (target - theta0) * 0.5 * (1.0 - np.cos(math.pi * frac))
@@ -229,7 +229,7 @@ def back_swing_guess(params: CartPoleParams, back_rad: float = 0.5, back_s: floa
     """
     steps = params.episode_steps
     time_s = np.arange(steps + 1) * params.dt_s
-    theta0 = wrap_angle(params.initial_theta_rad)
+    theta0 = float(wrap_angle(params.initial_theta_rad))
     target = _targets(theta0)[0]
     away = -math.copysign(1.0, target - theta0) if target != theta0 else 1.0
     peak = theta0 + away * back_rad

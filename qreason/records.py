@@ -1,0 +1,208 @@
+"""The plain records passed between the layers: settings, plan records, episode traces, summaries.
+
+This is the ground floor of the learner: the modules that fill these records (the episode loop,
+the abstraction, the switching-landmark bookkeeping, the learner, the domain descriptions) all
+import them from here, and this module imports nothing above :mod:`qreason.errors` and
+:mod:`qreason.defaults`.
+
+>>> settings = LearnerSettings(seed=3, execution=ExecutionSettings(depth=8))
+>>> settings.experiment_limit, settings.execution.depth
+(6, 8)
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from qreason.defaults import DEPTH, MAX_TIME_S, STUCK_S, SWITCH_TOLERANCE
+from qreason.errors import InputError
+
+__all__ = ["Pair", "TRANSITION_MODES", "ExecutionSettings", "LearnerSettings", "PlanRecord", "EpisodeTrace",
+           "EpisodeSummary"]
+
+#: A transition between two qualitative states, by their names: ``("-180/zero", "-180/pos")``.
+Pair = tuple[str, str]
+
+#: The values of :attr:`LearnerSettings.transitions`.
+TRANSITION_MODES = ("hypotheses", "observed")
+
+
+@dataclass(frozen=True)
+class ExecutionSettings:
+    """Settings of plan execution.
+
+    :param depth: plans have 1..depth steps.
+    :param plan_choice: ``shortest`` (uniform among the shortest plans) or ``uniform`` (uniform
+        among all plans up to ``depth``, the paper's choice).
+    :param lookahead: aim at the goal itself once it is at most this many plan steps ahead.
+    :param stuck_s: a plan step that takes longer than this counts as failed.
+    :param rate_per_step: the control's change per step (``None``: bang-bang).
+    :param max_time_s: infinite time estimates are capped here in eq. (1).
+    :param bars_last: how long a failed transition stays barred: ``episode`` (the rest of the
+        episode) or ``next_step`` (until the next plan step that succeeds; on a pendulum that
+        pumps, a bar kept all episode forces full rotations).
+    :param bar_creeping: also bar every *creeping* transition, a position entering a landmark
+        while its velocity stays zero (``interval/zero -> landmark/zero``): observed when the
+        system drifts into a band, it cannot be executed on purpose. Soft, like every bar.
+    :param capture: a step into the goal that passes the goal state (a position moves on) but
+        stays inside the goal's hold band (the task's ``hold_exit``) counts as reaching the goal:
+        a swing a little too fast is then held and braked back, instead of failing its last step
+        and being re-planned (often the long way round). A swing that stops short is not captured.
+    """
+
+    depth: int = DEPTH
+    plan_choice: str = "shortest"
+    lookahead: int = 2
+    stuck_s: float = STUCK_S
+    rate_per_step: float | None = None
+    max_time_s: float = MAX_TIME_S
+    bars_last: str = "episode"
+    bar_creeping: bool = False
+    capture: bool = True
+
+    def __post_init__(self) -> None:
+        if self.bars_last not in ("episode", "next_step"):
+            raise InputError(f"bars_last must be episode or next_step, got {self.bars_last!r}")
+        if self.plan_choice not in ("shortest", "uniform"):
+            raise InputError(f"plan choice must be shortest or uniform, got {self.plan_choice!r}")
+        if self.depth < 1:
+            raise InputError(f"depth must be >= 1, got {self.depth}")
+
+
+@dataclass(frozen=True)
+class LearnerSettings:
+    """Settings of a training run.
+
+    :param seed: seeds the run's one ``numpy.random.Generator``.
+    :param experimentation: random experimentation episodes before the first plan.
+    :param transitions: ``hypotheses`` (observed transitions plus the continuity hypotheses
+        into the goal) or ``observed`` (observed transitions only, nothing deduced).
+    :param execution: plan execution settings (depth, plan choice, lookahead, ...).
+    :param rules_dir: an edited copy of the ASP rules (``None``: the shipped ones).
+    :param boundary_tolerance: a re-induced model replaces the current one when a region
+        boundary moved further than this (radians for angles), or its structure changed.
+    :param discover_landmarks: split an interval where a plan turned short of its landmark, keep
+        the plan that worked and tune the switching point by bisection (:mod:`qreason.switching`).
+    :param switch_tolerance: bisection stops when the bracket on ``u`` is narrower than this.
+    :param switch_margin: once tuned, switch this much (in ``u``) on the safe side (noise).
+    :param max_tree_samples: the regions' tree is fitted on at most this many labelled samples,
+        spread evenly over the run (every sample is still labelled by Padé).
+    :param refit_agreement: after an episode, the regions are learned again only when fewer than
+        this share of the new samples' labels agree with the current model (``None``: always).
+    :param drop_switch_samples: leave out every sample whose acceleration straddles a control
+        switch (``u_{k-1} != u_k``): its averaged control is not the one that produced it (on a
+        plant whose acceleration follows the current control alone, e.g. Pendulum-v1).
+    :param max_experimentation: experiment on, one random episode at a time up to this many in
+        all, while a region boundary of the induced model lies in a gap of the labelled samples
+        wider than ``support_gap`` (the tree put it where no sample says where the constraint
+        changes); equal to ``experimentation``: never more; ``None``: 6, or ``experimentation`` if
+        that is more.
+    :param support_gap: the widest such gap still counted as support (units of the conditional
+        variable; radians for angles).
+    :param alternate_experiments: an experimentation episode whose random schedule would start
+        pushing the same way as the previous one's is mirrored about the neutral control (as
+        likely, and it starts the other way). Random schedules drawn independently start the
+        same way in a quarter of the runs of three episodes, and then the departure from the
+        start state the other way is never observed: every plan has to begin with a swing the
+        wrong way and back. Mirroring observes both departures, and both sides of a symmetric
+        system.
+    """
+
+    seed: int = 0
+    experimentation: int = 3
+    transitions: str = "hypotheses"
+    execution: ExecutionSettings = field(default_factory=ExecutionSettings)
+    rules_dir: str | None = None
+    boundary_tolerance: float = math.radians(5.0)
+    discover_landmarks: bool = True
+    switch_tolerance: float = SWITCH_TOLERANCE
+    switch_margin: float = 0.0
+    max_tree_samples: int | None = 12000
+    refit_agreement: float | None = 0.98
+    drop_switch_samples: bool = False
+    max_experimentation: int | None = None
+    support_gap: float = math.radians(20.0)
+    alternate_experiments: bool = True
+
+    @property
+    def experiment_limit(self) -> int:
+        """The most experimentation episodes (``max_experimentation``, or its default)."""
+        return self.max_experimentation if self.max_experimentation is not None else max(6, self.experimentation)
+
+    def __post_init__(self) -> None:
+        if self.transitions not in TRANSITION_MODES:
+            raise InputError(f"transitions must be one of {TRANSITION_MODES}, got {self.transitions!r}")
+        if self.experimentation < 1:
+            raise InputError("at least one experimentation episode is needed to induce a model")
+        if self.max_experimentation is not None and self.max_experimentation < self.experimentation:
+            raise InputError(f"max_experimentation ({self.max_experimentation}) must be at least experimentation "
+                             f"({self.experimentation})")
+
+
+@dataclass
+class PlanRecord:
+    """A plan chosen during an episode and how it ended.
+
+    :param step: the control step at which it was chosen.
+    :param plan: the plan's states, actions and assumed marks.
+    :param outcome: ``goal``, ``failed``, ``stuck`` or ``episode_end``.
+    :param failed: the transition that failed, if any.
+    :param reached: how many of its steps were carried out.
+    :param candidates: how many plans it was chosen from (0: a remembered plan, not a search).
+    :param failed_into: the state the system went to instead, when a step failed.
+    :param failed_values: the numeric state (one value per variable) when the failure was seen.
+    """
+
+    step: int
+    plan: dict
+    outcome: str = "episode_end"
+    failed: Pair | None = None
+    reached: int = 0
+    candidates: int = 0
+    failed_into: str | None = None
+    failed_values: list[float] | None = None
+
+
+@dataclass
+class EpisodeTrace:
+    """What an episode did.
+
+    :param controls: ``(T, m)`` applied control values.
+    :param observations: ``(T + 1, k)`` observed states.
+    :param rewards: ``(T,)`` the plant's rewards (performance only).
+    :param plans: the plans chosen, in order.
+    :param failures: the transitions that failed, in order.
+    :param kind: ``planned`` or ``experiment``.
+    """
+
+    controls: np.ndarray
+    observations: np.ndarray
+    rewards: np.ndarray
+    plans: list[PlanRecord] = field(default_factory=list)
+    failures: list[Pair] = field(default_factory=list)
+    kind: str = "planned"
+
+
+@dataclass
+class EpisodeSummary:
+    """One episode's outcome.
+
+    :param episode: 1-based episode number.
+    :param kind: ``experiment`` or ``planned``.
+    :param reward: the episode reward (mean of the step rewards).
+    :param balanced: whether the task's success criterion held.
+    :param plans: the plans chosen and how each ended.
+    :param failures: the failed transitions.
+    :param wall_time_s: the episode's wall time, refinement included.
+    """
+
+    episode: int
+    kind: str
+    reward: float
+    balanced: bool
+    plans: list[dict] = field(default_factory=list)
+    failures: list[Pair] = field(default_factory=list)
+    wall_time_s: float = 0.0

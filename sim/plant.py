@@ -1,0 +1,120 @@
+"""The cart-pole as a plant for a learner, and drawings of cart-pole and pendulum observations.
+
+:class:`CartPolePlant` is what ``qreason/domains/cartpole.toml`` names as its ``[plant] factory``:
+it resets and steps :class:`sim.cartpole.CartPole` and reports ``(theta_rad, theta_dot_rad_s)``.
+Its keyword arguments are :class:`sim.cartpole.CartPoleParams` fields (``qreason train --plant
+pole_length_m=2`` passes them), and :meth:`CartPolePlant.describe` reports the numbers of the plant
+that a domain description must agree with (step time, force limit, speed cap, episode length).
+Nothing here imports the learner: any object with ``reset(rng)`` and ``step(controls)`` is a plant.
+
+>>> import numpy as np
+>>> plant = CartPolePlant(pole_length_m=2.0)
+>>> plant.describe()["controls"]
+{'F': (-100.0, 100.0)}
+>>> obs = plant.reset(np.random.default_rng(0))
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+import numpy as np
+
+from sim.cartpole import CartPole, CartPoleParams
+from sim.env import render_frame
+
+__all__ = ["CartPolePlant", "params_from", "render_cartpole", "render_pendulum"]
+
+_TYPES = {f.name: f.type for f in dataclasses.fields(CartPoleParams)}
+
+
+def params_from(**fields: Any) -> CartPoleParams:
+    """:class:`CartPoleParams` from keyword fields, each converted to its field's type.
+
+    :raises TypeError: an unknown field (the message lists the known ones).
+    :raises ValueError: a value the params refuse (not a number, out of range, a fractional count).
+    """
+    values: dict[str, Any] = {}
+    for key, value in fields.items():
+        if key not in _TYPES:
+            raise TypeError(f"unknown cart-pole field {key!r}; fields: {', '.join(_TYPES)}")
+        if _TYPES[key] in ("int", int):
+            if isinstance(value, bool) or not float(value).is_integer():
+                raise ValueError(f"CartPoleParams.{key} must be a whole number, got {value!r}")
+            values[key] = int(value)
+        else:
+            values[key] = float(value)
+    return CartPoleParams(**values)
+
+
+class CartPolePlant:
+    """The cart-pole as a plant: observations ``(theta_rad, theta_dot_rad_s)``, the control the force in N.
+
+    :param params: the physics (default: the paper's), or
+    :param fields: :class:`CartPoleParams` fields that change the default physics.
+    """
+
+    def __init__(self, params: CartPoleParams | None = None, **fields: Any) -> None:
+        if params is not None and fields:
+            raise TypeError("give the cart-pole either params or fields, not both")
+        self.pole = CartPole(params if params is not None else params_from(**fields))
+        self._noise: np.random.Generator | None = None
+
+    def describe(self) -> dict[str, Any]:
+        """The numbers of this plant a domain description must agree with.
+
+        ``dt_s`` (the control period), ``episode_steps``, ``controls`` (name -> limits) and
+        ``speed_limits`` (velocity -> the speed the plant saturates at).
+        """
+        p = self.pole.params
+        return {"dt_s": p.dt_s, "episode_steps": p.episode_steps,
+                "controls": {"F": (-p.force_limit_n, p.force_limit_n)},
+                "speed_limits": {"theta_dot": p.max_speed_rad_s}}
+
+    def reset(self, rng: np.random.Generator) -> np.ndarray:
+        """Hang the pole down at rest (the paper's start).
+
+        With the params' start offset or force noise, the episode's randomness is drawn from a
+        generator seeded from ``rng``; without them ``rng`` is not touched.
+        """
+        p = self.pole.params
+        self._noise = None
+        if p.start_offset_rad > 0 or p.force_noise_n > 0:
+            self._noise = np.random.default_rng(int(rng.integers(2**63 - 1)))
+        state = self.pole.reset(theta_rad=self.pole.start_angle(self._noise))
+        return np.array([state[2], state[3]])
+
+    def step(self, controls: np.ndarray) -> tuple[np.ndarray, float]:
+        """Apply the force ``controls[0]`` (N, plus the params' noise, then clipped) for one period."""
+        force = self.pole.noisy_force(float(controls[0]), self._noise)
+        theta, theta_dot, reward = self.pole.step(force)
+        return np.array([theta, theta_dot]), reward
+
+
+def render_cartpole(obs: np.ndarray, params: CartPoleParams | None = None, **fields: Any) -> np.ndarray:
+    """Draw an observation ``(theta, theta_dot)`` of the cart-pole (the cart at the origin).
+
+    :param obs: the observation.
+    :param params: the plant drawn (default: the paper's), or
+    :param fields: :class:`CartPoleParams` fields of the plant drawn.
+    """
+    drawn = params if params is not None else params_from(**fields)
+    return render_frame(np.array([0.0, 0.0, obs[0], obs[1]]), drawn, 240, 160)
+
+
+def render_pendulum(obs: np.ndarray, size: int = 160) -> np.ndarray:
+    """Draw a pendulum observation ``(theta, theta_dot)`` (0 upright, counter-clockwise positive).
+
+    :param obs: the observation.
+    :param size: the image's width and height in pixels.
+    """
+    img = np.full((size, size, 3), 255, dtype=np.uint8)
+    c, length, theta = size / 2.0, 0.4 * size, float(obs[0])
+    rows, cols = np.mgrid[0:size, 0:size]
+    s = np.clip(((cols - c) * -math.sin(theta) + (c - rows) * math.cos(theta)) / length, 0.0, 1.0)
+    dist = np.hypot(cols - (c - s * length * math.sin(theta)), rows - (c - s * length * math.cos(theta)))
+    img[dist <= size / 40] = (200, 60, 60)
+    img[np.hypot(cols - c, rows - c) <= size / 50] = (40, 40, 40)
+    return img
