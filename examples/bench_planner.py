@@ -30,7 +30,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from qreason.abstraction import abstract_trace  # noqa: E402
-from qreason.planner import Planner, situation_facts  # noqa: E402
+from qreason.planner import Planner  # noqa: E402
+from qreason.situation import situation_facts  # noqa: E402
 from qreason.statespace import StateSpace  # noqa: E402
 from qreason.transitions import Action, TransitionTable  # noqa: E402
 from sim.cartpole import CartPole  # noqa: E402

@@ -16,8 +16,9 @@ from pathlib import Path
 
 from qreason.domains import get_task
 from qreason.learner import Learner, LearnerSettings
-from qreason.planner import Planner, situation_facts
+from qreason.planner import Planner
 from qreason.rules import shipped_rules_dir
+from qreason.situation import situation_facts
 
 RULE = "edge(S,T) :- hyp(S,T), not bar(S,T)."
 

@@ -9,7 +9,9 @@ import numpy as np
 
 from qreason.domains import get_task
 from qreason.learner import Learner, LearnerSettings
-from qreason.planner import Planner, choose_plan, situation_facts
+from qreason.planner import Planner
+from qreason.plans import choose_plan
+from qreason.situation import situation_facts
 
 
 def main() -> None:

@@ -17,7 +17,7 @@ import numpy as np
 from qreason.domain import ControlVariable, Domain
 from qreason.errors import InputError
 from qreason.records import EpisodeTrace
-from qreason.statespace import StateSpace, _as_trace
+from qreason.statespace import StateSpace, as_trace
 from qreason.transitions import Action
 
 __all__ = ["abstract_trace", "executed_path"]
@@ -84,7 +84,7 @@ def abstract_trace(
     :param substeps: sub-steps per time step to start with.
     :param max_substeps: the most sub-steps tried.
     """
-    trace = _as_trace(trace, len(space.spaces))
+    trace = as_trace(trace, len(space.spaces))
     n = len(trace) - 1
     if controls is not None:
         controls = np.asarray(controls, dtype=float).reshape(len(controls), -1)

@@ -74,11 +74,7 @@ numbers, ``+ - * / // % **``, ``obs[i]``, ``pi``, ``tau``, ``e`` and the functio
 and interpreted, never evaluated as Python.
 
 A factory plant's keyword arguments are the ``[plant] kwargs``, updated by the caller's overrides
-(``qreason train --plant FIELD=VALUE``; :meth:`DomainDescription.task`). A plant with a
-``describe()`` method reports the numbers it fixes (``dt_s``, ``episode_steps``, ``controls``
-name -> ``(low, high)``, ``speed_limits`` velocity -> cap); they replace the description's, so a
-changed plant (a shorter step, a weaker motor) keeps the domain true to it. ``render`` is then
-called with the same keyword arguments as the factory (``render(obs, **kwargs)``).
+(``qreason train --plant FIELD=VALUE``; see :mod:`qreason.description`).
 
 >>> from qreason.domains import shipped_path
 >>> d = load_description(shipped_path("pendulum"))
@@ -89,25 +85,22 @@ called with the same keyword arguments as the factory (``render(obs, **kwargs)``
 from __future__ import annotations
 
 import dataclasses
-import functools
-import importlib
 import re
 import tomllib
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from qreason.description import REF, DescribedTask, DomainDescription, domain_settings, no_plant
 from qreason.domain import ControlVariable, Domain, Variable
 from qreason.errors import InputError
 from qreason.expression import Expression, number
 from qreason.records import ExecutionSettings, LearnerSettings
-from qreason.task import Plant, Task
 
 _TOPOLOGIES = ("circular", "bounded", "unbounded")
-_REF = re.compile(r"^[A-Za-z_][\w.]*:[A-Za-z_]\w*$")
 
-__all__ = ["DescribedTask", "DomainDescription", "load_description", "load_task", "domain_settings"]
+__all__ = ["parse_description", "load_description", "load_task", "DescribedTask", "DomainDescription",
+           "domain_settings"]
 
 
 def _table(data: Mapping[str, Any], key: str, where: str, required: bool = False) -> dict[str, Any]:
@@ -134,136 +127,6 @@ def _names(value: Any, where: str, known: Sequence[str]) -> tuple[str, ...]:
         if v not in known:
             raise InputError(f"{where}: unknown variable {v!r}; known: {', '.join(known)}")
     return tuple(value)
-
-
-def resolve_ref(ref: str, where: str) -> Any:
-    """The object a ``package.module:name`` reference names.
-
-    :param ref: the reference.
-    :param where: the field it comes from.
-    """
-    if not isinstance(ref, str) or not _REF.match(ref):
-        raise InputError(f"{where}: {ref!r} must read 'package.module:name'")
-    module, _, name = ref.partition(":")
-    try:
-        return getattr(importlib.import_module(module), name)
-    except (ImportError, AttributeError) as exc:
-        raise InputError(f"{where}: cannot import {ref!r}: {exc}") from exc
-
-
-@dataclass(frozen=True)
-class DescribedTask(Task):
-    """A :class:`Task` built from a description, with the settings the description fixes.
-
-    :param settings: ``{"learner": {...}, "execution": {...}}``: fields of
-        :class:`~qreason.learner.LearnerSettings` and :class:`~qreason.episode.ExecutionSettings`.
-    :param source: the description file it was read from (``None``: built in Python).
-    """
-
-    settings: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
-    source: str | None = None
-
-
-@dataclass(frozen=True)
-class DomainDescription:
-    """A parsed, validated domain description (the TOML file's content).
-
-    :param domain: variables, chains, controls, initial and goal values, ``dt_s``.
-    :param observe: one expression per variable (``None``: the plant reports the variables).
-    :param plant: the ``[plant]`` table.
-    :param task_fields: the remaining :class:`Task` fields.
-    :param settings: the ``[learner]`` and ``[execution]`` tables.
-    :param source: the file it was read from.
-    :param summary: the one-line ``description``.
-    """
-
-    domain: Domain
-    observe: tuple[Expression, ...] | None
-    plant: Mapping[str, Any]
-    task_fields: Mapping[str, Any]
-    settings: Mapping[str, Mapping[str, Any]]
-    source: str | None = None
-    summary: str = ""
-
-    def plant_kwargs(self, overrides: Mapping[str, Any] | None = None) -> dict[str, Any]:
-        """The plant's keyword arguments: ``[plant] kwargs`` updated by ``overrides``."""
-        return {**dict(self.plant.get("kwargs", {})), **dict(overrides or {})}
-
-    def make_plant(self, overrides: Mapping[str, Any] | None = None) -> Plant:
-        """A fresh plant: a gymnasium environment through the adapter, or the factory's plant.
-
-        :param overrides: keyword arguments that replace the description's ``[plant] kwargs``.
-        """
-        kwargs = self.plant_kwargs(overrides)
-        if "gymnasium" in self.plant:
-            from qreason.gym_adapter import GymPlant, make_env
-
-            env = make_env(self.plant["gymnasium"], self.task_fields["episode_steps"], **kwargs)
-            return GymPlant(env, self.domain, self.observe, dict(self.task_fields["speed_limits"]))
-        plant = resolve_ref(self.plant["factory"], "plant.factory")(**kwargs)
-        if self.observe is None:
-            return plant
-        from qreason.gym_adapter import ObservedPlant
-
-        return ObservedPlant(plant, self.observe)
-
-    def task(self, overrides: Mapping[str, Any] | None = None) -> DescribedTask:
-        """The :class:`Task` the learner learns from.
-
-        :param overrides: plant keyword arguments that replace the description's (a changed
-            plant); the plant is built once to check them and to read what it ``describe()`` s.
-        :raises InputError: the plant refuses its keyword arguments.
-        """
-        render_ref = self.plant.get("render")
-        render = resolve_ref(render_ref, "plant.render") if render_ref else None
-        kwargs = self.plant_kwargs(overrides)
-        domain, fields = self.domain, dict(self.task_fields)
-        if kwargs:
-            where = "--plant" if overrides else "plant.kwargs"
-            try:
-                probe = self.make_plant(overrides)
-            except (TypeError, ValueError) as exc:
-                raise InputError(f"{where}: the {self.domain_name} plant refuses {_show(kwargs)} ({exc}); "
-                                 "give FIELD=VALUE pairs it takes") from exc
-            domain, fields = _described(probe, domain, fields, where)
-            if render is not None and "factory" in self.plant:
-                render = functools.partial(render, **kwargs)
-        return DescribedTask(
-            domain=domain, make_plant=functools.partial(self.make_plant, dict(overrides or {})),
-            settings=self.settings, source=self.source, render=render, **fields,
-        )
-
-    @property
-    def domain_name(self) -> str:
-        """The description's ``name``."""
-        return str(self.task_fields["name"])
-
-
-def _show(kwargs: Mapping[str, Any]) -> str:
-    return ", ".join(f"{k}={v!r}" for k, v in kwargs.items())
-
-
-def _described(plant: Any, domain: Domain, fields: dict[str, Any], where: str) -> tuple[Domain, dict[str, Any]]:
-    """The domain and task fields with the numbers a plant's ``describe()`` reports put in."""
-    describe = getattr(plant, "describe", None)
-    if not callable(describe):
-        return domain, fields
-    spec = describe()
-    if not isinstance(spec, Mapping):
-        raise InputError(f"{where}: the plant's describe() must return a table, got {spec!r}")
-    limits = dict(spec.get("controls", {}))
-    unknown = sorted(set(limits) - {c.name for c in domain.controls})
-    caps = dict(spec.get("speed_limits", {}))
-    unknown += sorted(set(caps) - set(domain.names))
-    if unknown:
-        raise InputError(f"{where}: the plant describes {unknown[0]!r}, which the description does not name")
-    controls = tuple(dataclasses.replace(c, low=float(limits[c.name][0]), high=float(limits[c.name][1]))
-                     if c.name in limits else c for c in domain.controls)
-    domain = dataclasses.replace(domain, controls=controls, dt_s=float(spec.get("dt_s", domain.dt_s)))
-    fields = {**fields, "speed_limits": {**dict(fields["speed_limits"]), **{k: float(v) for k, v in caps.items()}}}
-    if "episode_steps" in spec:
-        fields["episode_steps"] = int(spec["episode_steps"])
-    return domain, fields
 
 
 def _variable(i: int, raw: Any) -> tuple[Variable, str | None, str | None, float | None, str]:
@@ -454,9 +317,9 @@ def _plant(raw: Mapping[str, Any]) -> dict[str, Any]:
         raise InputError("plant: give exactly one of gymnasium = 'Env-v0' and factory = 'module:callable'")
     if "gymnasium" in raw and not isinstance(raw["gymnasium"], str):
         raise InputError(f"plant.gymnasium: expected a gymnasium id, got {raw['gymnasium']!r}")
-    if "factory" in raw and not (isinstance(raw["factory"], str) and _REF.match(raw["factory"])):
+    if "factory" in raw and not (isinstance(raw["factory"], str) and REF.match(raw["factory"])):
         raise InputError(f"plant.factory: {raw['factory']!r} must read 'package.module:name'")
-    if "render" in raw and not (isinstance(raw["render"], str) and _REF.match(raw["render"])):
+    if "render" in raw and not (isinstance(raw["render"], str) and REF.match(raw["render"])):
         raise InputError(f"plant.render: {raw['render']!r} must read 'package.module:name'")
     if not isinstance(raw.get("kwargs", {}), dict):
         raise InputError(f"plant.kwargs: expected a table, got {raw['kwargs']!r}")
@@ -471,33 +334,11 @@ def _settings(data: Mapping[str, Any]) -> dict[str, dict[str, Any]]:
         _check_keys(table, allowed, key + ".")
         out[key] = dict(table)
     try:
-        domain_settings(DescribedTask("probe", Domain((Variable("x"),)), _no_plant, (), (), settings=out),
+        domain_settings(DescribedTask("probe", Domain((Variable("x"),)), no_plant, (), (), settings=out),
                         LearnerSettings())
     except (InputError, TypeError, ValueError) as exc:
         raise InputError(f"learner/execution: {exc}") from exc
     return out
-
-
-def _no_plant() -> Plant:
-    raise InputError("a probe task has no plant")
-
-
-def domain_settings(task: Task, settings: LearnerSettings) -> LearnerSettings:
-    """``settings`` with the fields the task's
-    description fixes, where ``settings`` still holds the default.
-
-    :param task: the task (a plain :class:`Task` fixes nothing).
-    :param settings: the run's settings.
-    """
-    fixed = getattr(task, "settings", None) or {}
-    if not fixed:
-        return settings
-    learner_fixed, exec_fixed = dict(fixed.get("learner", {})), dict(fixed.get("execution", {}))
-    default_l, default_e = type(settings)(), type(settings.execution)()
-    execution = dataclasses.replace(settings.execution, **{
-        k: v for k, v in exec_fixed.items() if getattr(settings.execution, k) == getattr(default_e, k)})
-    changes = {k: v for k, v in learner_fixed.items() if getattr(settings, k) == getattr(default_l, k)}
-    return dataclasses.replace(settings, execution=execution, **changes)
 
 
 def load_description(path: str | Path) -> DomainDescription:

@@ -27,7 +27,7 @@ from qreason.abstraction import abstract_trace
 from qreason.errors import NoPlanError
 from qreason.executor import Executor, StepGoal
 from qreason.model import QualitativeModel
-from qreason.planner import Plan, PlanStep, choose_plan
+from qreason.plans import Plan, PlanStep, choose_plan
 from qreason.records import EpisodeTrace, ExecutionSettings, Pair, PlanRecord
 from qreason.samples import wrap
 from qreason.statespace import QualitativeState, StateSpace

@@ -18,11 +18,13 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 from qreason.acceleration import AccelerationField
+from qreason.defaults import MAX_TIME_S
 from qreason.priority import (
     QualitativeAction,
     Term,
     action_effects,
     best_action,
+    objective,
     time_to_position,
     time_to_velocity,
 )
@@ -133,7 +135,7 @@ class Executor:
         controls: Mapping[str, ControlTranslation],
         fields: Mapping[str, AccelerationField],
         top_speeds: Mapping[str, float],
-        max_time_s: float = 20.0,
+        max_time_s: float = MAX_TIME_S,
     ) -> None:
         self.chains = list(chains)
         self.controls = dict(controls)
@@ -170,8 +172,8 @@ class Executor:
             x, v = values[chain.position], values[name]
             if v == target:
                 continue
-            t = min(time_to_velocity(self.fields[chain.position], x, v, target), cap)
-            out.append(Term(name, t if v > target else -t))
+            out.append(Term(name, objective(v, target, time_to_velocity(self.fields[chain.position], x, v, target),
+                                            cap)))
         return out
 
     def decide(

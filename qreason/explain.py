@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 from qreason.abstraction import executed_path
 from qreason.errors import InputError
 from qreason.learner import Learner
-from qreason.planner import Plan, PlanStep
+from qreason.plans import Plan, PlanStep
 
 __all__ = ["Explanation", "explain", "path_taken"]
 

@@ -33,10 +33,11 @@ from qreason.executor import Chain, ControlTranslation, Executor
 from qreason.knowledge import Knowledge
 from qreason.memory import PlanMemory
 from qreason.model import QualitativeModel, model_changes
-from qreason.planner import Planner, situation_facts
+from qreason.planner import Planner
 from qreason.records import EpisodeSummary, EpisodeTrace, LearnerSettings, Pair
 from qreason.regions import Induction, TreeOptions, induce_full, make_settings
 from qreason.samples import Samples, random_schedule, samples_from_positions
+from qreason.situation import situation_facts
 from qreason.statespace import StateSpace
 from qreason.switching import SwitchingLandmark
 from qreason.task import Task

@@ -1,13 +1,13 @@
 """The ASP planner: clingo enumerates every qualitative plan up to depth d.
 
 :class:`Planner` loads the rule files (``asp/*.lp``, or an edited copy with ``rules_dir``) and
-the facts of a situation (:func:`situation_facts`: the state space, the model, the
+the facts of a situation (:func:`qreason.situation.situation_facts`: the state space, the model, the
 transitions), grounds them once, and answers :meth:`Planner.plans` queries. The encoding is
 time-indexed and stops at the goal, so every simple path is exactly one answer set; its time
 steps are program parts grounded once each as deeper plans are asked for (multi-shot). New
 observations, failures and bars only flip externals (:meth:`Planner.update`), so nothing is
 grounded again after an episode. Plans come back canonically sorted (shortest first, then by
-their state names), independent of clingo's model order; :func:`choose_plan` picks one
+their state names), independent of clingo's model order; :func:`qreason.plans.choose_plan` picks one
 uniformly at random through the caller's generator (all plans are enumerated first, so the
 choice is exactly uniform over every plan up to the depth).
 
@@ -31,29 +31,18 @@ from pathlib import Path
 from typing import Any
 
 import clingo
-import numpy as np
 
-from qreason.errors import InputError, NoPlanError
+from qreason.errors import InputError
 from qreason.facts import Assumed, Edge, Fact, Label, QValueF, Refuted, Rejected, VariableF, select
-from qreason.io import atomic_write_text
-from qreason.model import QualitativeModel
+from qreason.plans import Knowledge, Plan, PlanStep, Timing
+from qreason.records import Pair
 from qreason.rules import rule_files
-from qreason.statespace import StateSpace
 from qreason.transitions import TransitionTable
 
-__all__ = [
-    "PlanStep",
-    "Plan",
-    "Knowledge",
-    "Timing",
-    "Planner",
-    "choose_plan",
-    "situation_facts",
-    "write_situation",
-]
+__all__ = ["Planner"]
 
 log = logging.getLogger(__name__)
-Pair = tuple[str, str]
+
 _ALL = ("edge", "assumed", "label", "rejected", "refuted")
 _PLAN = ("edge", "assumed", "label")  # enough to label plan steps
 _KNOWLEDGE: dict[str, tuple[type[Fact], int]] = {
@@ -63,104 +52,6 @@ _KNOWLEDGE: dict[str, tuple[type[Fact], int]] = {
     "rejected": (Rejected, 2),
     "refuted": (Refuted, 2),
 }
-
-
-@dataclass(frozen=True)
-class PlanStep:
-    """One step of a plan.
-
-    :param src: the state the step leaves.
-    :param dst: the state it reaches.
-    :param action: the qualitative action producing it, ``"F:dec"`` (controls comma-separated).
-    :param assumed: whether the step rests on a hypothesis rather than an observation.
-    """
-
-    src: str
-    dst: str
-    action: str
-    assumed: bool = False
-
-    def arrow(self) -> str:
-        """``-[F:dec]->``; ``->`` when every control is ``std``; ``~`` instead of ``-`` when assumed."""
-        dash = "~" if self.assumed else "-"
-        moving = [p for p in self.action.split(",") if p and not p.endswith(":std")]
-        return f"{dash}[{','.join(moving)}]{dash}>" if moving else f"{dash}>"
-
-
-@dataclass(frozen=True)
-class Plan:
-    """A qualitative plan: a simple path of labelled steps.
-
-    :param steps: the steps, in order.
-    """
-
-    steps: tuple[PlanStep, ...]
-
-    @property
-    def states(self) -> tuple[str, ...]:
-        """The states visited, first to last."""
-        return (self.steps[0].src, *(s.dst for s in self.steps)) if self.steps else ()
-
-    @property
-    def actions(self) -> tuple[str, ...]:
-        """The action of every step."""
-        return tuple(s.action for s in self.steps)
-
-    def __len__(self) -> int:
-        return len(self.steps)
-
-    def sort_key(self) -> tuple[int, tuple[str, ...]]:
-        """The canonical order: shorter first, then by the state names."""
-        return (len(self.steps), self.states)
-
-    def text(self) -> str:
-        """``-180/zero -[F:dec]-> -180..-90/neg -> ...`` (``~>`` marks an assumed step)."""
-        parts = [self.steps[0].src] if self.steps else []
-        for s in self.steps:
-            parts += [s.arrow(), s.dst]
-        return " ".join(parts)
-
-    def to_dict(self) -> dict[str, Any]:
-        """``{"states": [...], "actions": [...], "assumed": [...]}``."""
-        return {
-            "states": list(self.states),
-            "actions": list(self.actions),
-            "assumed": [s.assumed for s in self.steps],
-        }
-
-
-@dataclass(frozen=True)
-class Knowledge:
-    """What the rules derived for a query, before any plan is searched.
-
-    :param edges: usable transition -> ``(action, assumed)``.
-    :param rejected: observed transitions the physics rules out.
-    :param refuted: hypotheses that failed.
-    """
-
-    edges: dict[Pair, tuple[str, bool]]
-    rejected: tuple[Pair, ...] = ()
-    refuted: tuple[Pair, ...] = ()
-
-    def assumed(self) -> list[Pair]:
-        """The usable transitions that rest on a hypothesis, sorted."""
-        return sorted(p for p, (_, hyp) in self.edges.items() if hyp)
-
-
-@dataclass
-class Timing:
-    """Seconds spent in the last query, and what it found.
-
-    :param ground_s: grounding done by the query (0 when nothing new had to be grounded).
-    :param solve_s: setting the externals and solving, including reading the models.
-    :param plans: how many plans were enumerated.
-    :param truncated: whether ``max_plans`` stopped the enumeration.
-    """
-
-    ground_s: float = 0.0
-    solve_s: float = 0.0
-    plans: int = 0
-    truncated: bool = False
 
 
 @dataclass(eq=False)
@@ -481,51 +372,3 @@ def _normal(name: str) -> tuple[str, ...]:
                 tokens.append(token)
         out.append("..".join(tokens))
     return tuple(out)
-
-
-def choose_plan(plans: Sequence[Plan], rng: np.random.Generator) -> Plan:
-    """One plan, uniformly at random, drawn with the caller's seeded generator.
-
-    :param plans: the plans (in :meth:`Planner.plans`'s canonical order, so a seed gives one choice).
-    :param rng: the generator.
-    :raises NoPlanError: ``plans`` is empty.
-    """
-    if not plans:
-        raise NoPlanError("no plan to choose from")
-    return plans[int(rng.integers(len(plans)))]
-
-
-def situation_facts(space: StateSpace, model: QualitativeModel | None, table: TransitionTable) -> str:
-    """A self-contained fact file: the state space, the model and the transitions.
-
-    ``qreason plan --facts`` replays a learner's situation from it.
-
-    :param space: the qualitative state space.
-    :param model: the qualitative model (``None``: no regions, so no action labels).
-    :param table: observed and failed transitions.
-    """
-    parts = [
-        "% qreason situation: state space, qualitative model, transitions (asp/*.lp document the predicates)",
-        f"% variables: {', '.join(f'{qs.variable} [{qs.unit}]' for qs in space.spaces)}; "
-        f"{len(space.states())} states; {len(table)} observed transitions, {len(table.failed)} failed",
-        "\n% -- state space",
-        space.to_facts(model).rstrip("\n"),
-        "\n% -- model",
-        (model.to_facts() if model is not None else "").rstrip("\n"),
-        "\n% -- transitions",
-        table.to_facts().rstrip("\n"),
-    ]
-    return "\n".join(parts) + "\n"
-
-
-def write_situation(
-    path: str | os.PathLike[str], space: StateSpace, model: QualitativeModel | None, table: TransitionTable
-) -> Path:
-    """Write :func:`situation_facts` to ``path`` atomically (``transitions.lp`` of a training run).
-
-    :param path: the ``.lp`` file.
-    :param space: the qualitative state space.
-    :param model: the qualitative model.
-    :param table: observed and failed transitions.
-    """
-    return atomic_write_text(path, situation_facts(space, model, table))

@@ -26,6 +26,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 from qreason.acceleration import AccelerationField
+from qreason.defaults import MAX_TIME_S
 
 __all__ = [
     "Term",
@@ -133,7 +134,7 @@ def time_to_position(
     distance: float,
     direction: int,
     top_speed: float,
-    max_time_s: float = 20.0,
+    max_time_s: float = MAX_TIME_S,
 ) -> float:
     """Time to travel ``distance`` (>= 0) in ``direction`` from ``(position, velocity)``.
 
@@ -214,7 +215,7 @@ def time_to_velocity(field: AccelerationField, position: float, velocity: float,
     return math.inf if a <= 0.0 else abs(change) / a
 
 
-def objective(current: float, target: float, time_s: float, max_time_s: float = 20.0) -> float:
+def objective(current: float, target: float, time_s: float, max_time_s: float = MAX_TIME_S) -> float:
     """The signed ``e_i`` of a target: ``+time`` when ``current`` lies above ``target``.
 
     Infinite times are capped at ``max_time_s`` so that the gradient stays finite.

@@ -24,6 +24,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from sklearn.tree import DecisionTreeClassifier
 
+from qreason.boxes import conditions, leaf_boxes, merge
 from qreason.errors import InputError
 from qreason.model import Constraint, QualitativeModel, Region, VariableInfo
 from qreason.pade import PadeOptions, PadeResult, tube_derivative
@@ -255,89 +256,6 @@ def _validate(samples: Samples, settings: InductionSettings) -> None:
         raise InputError(f"too few samples: {len(samples)}; induction needs at least {need}")
 
 
-def _leaf_boxes(tree: DecisionTreeClassifier, spans: list[tuple[float, float]]) -> list[tuple[list, int]]:
-    """Every leaf of a fitted tree as (per-feature ``[low, high]``, class index)."""
-    t = tree.tree_
-    out = []
-    stack = [(0, [list(s) for s in spans])]
-    while stack:
-        node, box = stack.pop()
-        if t.children_left[node] == -1:
-            out.append((box, int(np.argmax(t.value[node][0]))))
-            continue
-        f, thr = int(t.feature[node]), float(t.threshold[node])
-        left = [list(b) for b in box]
-        right = [list(b) for b in box]
-        left[f][1] = min(left[f][1], thr)
-        right[f][0] = max(right[f][0], thr)
-        stack.append((int(t.children_right[node]), right))
-        stack.append((int(t.children_left[node]), left))
-    return out
-
-
-def _merge_line(intervals: list[list[float]], period: float | None) -> list[list[float]]:
-    """Join the abutting intervals of one line (disjoint, sorted by start); wrap when circular.
-
-    A circular interval is ``[start, start + length]`` and may run past ``period / 2``.
-    """
-    out = [list(intervals[0])]
-    for iv in intervals[1:]:
-        if iv[0] == out[-1][1]:
-            out[-1][1] = iv[1]
-        else:
-            out.append(list(iv))
-    if period is not None and len(out) > 1:
-        gap = (out[0][0] - out[-1][1]) % period
-        if min(gap, period - gap) <= 1e-9 * period:  # the last one runs on into the first
-            last = out.pop()
-            out[0] = [last[0], last[0] + min(period, (last[1] - last[0]) + (out[0][1] - out[0][0]))]
-    return out
-
-
-def _merge(boxes: list[tuple[list, int]], periods: list[float | None]) -> list[tuple[list, int]]:
-    """Merge boxes of the same class that share a whole face, until no two do.
-
-    Boxes of one class that agree on every interval but one lie on a line; their abutting
-    intervals along it are joined (``O(n log n)`` per pass).
-    """
-    current = [(tuple(tuple(iv) for iv in box), cls) for box, cls in boxes]
-    changed = True
-    while changed:
-        changed = False
-        for d, period in enumerate(periods):
-            lines: dict[tuple, list[tuple]] = {}
-            for box, cls in current:
-                lines.setdefault((cls, box[:d] + box[d + 1 :]), []).append(box)
-            merged = []
-            for (cls, _), members in lines.items():
-                joined = _merge_line(sorted([list(m[d]) for m in members]), period)
-                changed |= len(joined) < len(members)
-                template = members[0]
-                merged += [(template[:d] + (tuple(iv),) + template[d + 1 :], cls) for iv in joined]
-            current = merged
-    return [([list(iv) for iv in box], cls) for box, cls in current]
-
-
-def _conditions(box: list, names: Sequence[str], periods: list[float | None]) -> dict:
-    """Model conditions of a box: full-range intervals dropped, circular ones wrapped."""
-    conds: dict[str, tuple[float | None, float | None]] = {}
-    for (lo, hi), name, period in zip(box, names, periods, strict=True):
-        if period is None:
-            if math.isinf(lo) and math.isinf(hi):
-                continue
-            conds[name] = (None if math.isinf(lo) else lo, None if math.isinf(hi) else hi)
-            continue
-        if hi - lo >= period * (1 - 1e-9):
-            continue
-        half = 0.5 * period
-        bounds = []
-        for v in (lo, hi):
-            w = float(wrap(v, period))
-            bounds.append(None if abs(abs(w) - half) <= 1e-9 * period else w)
-        conds[name] = (bounds[0], bounds[1])
-    return conds
-
-
 def _region_key(region: Region, names: Sequence[str]) -> tuple:
     key = []
     for name in names:
@@ -454,8 +372,8 @@ def _from_labels(
             random_state=seed,
         )
         tree.fit(cond[rows], labels[rows])
-        boxes = [(box, int(tree.classes_[c])) for box, c in _leaf_boxes(tree, spans)]
-    regions = [Region(_conditions(box, names, periods), classes[c]) for box, c in _merge(boxes, periods)]
+        boxes = [(box, int(tree.classes_[c])) for box, c in leaf_boxes(tree, spans)]
+    regions = [Region(conditions(box, names, periods), classes[c]) for box, c in merge(boxes, periods)]
     regions.sort(key=lambda r: _region_key(r, names))
     relevant = [n for n in names if any(n in r.conditions for r in regions)]
     variables = {}

@@ -35,6 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
+from qreason.defaults import EXPERIMENT_HOLD_S
 from qreason.errors import InputError
 from qreason.io import atomic_path, atomic_save_npz
 
@@ -261,7 +262,7 @@ def random_schedule(
     steps: int,
     dt_s: float,
     force_limit_n: float,
-    hold_s: tuple[float, float] = (0.02, 0.5),
+    hold_s: tuple[float, float] = EXPERIMENT_HOLD_S,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Random forces held for random durations: the experimentation episodes.
 
@@ -348,7 +349,7 @@ def experiment(
     rng: np.random.Generator,
     episodes: int,
     steps_per_episode: int = 300,
-    hold_s: tuple[float, float] = (0.02, 0.5),
+    hold_s: tuple[float, float] = EXPERIMENT_HOLD_S,
 ) -> Samples:
     """Run experimentation episodes and return their samples.
 

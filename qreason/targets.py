@@ -12,8 +12,9 @@ from __future__ import annotations
 
 from qreason.defaults import PAST_BAND
 from qreason.executor import StepGoal
+from qreason.quantity import QuantitySpace, QValue
 from qreason.records import Pair
-from qreason.statespace import QualitativeState, QuantitySpace, QValue, StateSpace
+from qreason.statespace import QualitativeState, StateSpace
 from qreason.task import Task
 
 __all__ = ["step_goal", "goal_hold", "creeping_transitions", "direction"]

@@ -14,6 +14,7 @@ from typing import Protocol
 
 import numpy as np
 
+from qreason.defaults import EXPERIMENT_HOLD_S
 from qreason.domain import Domain
 from qreason.errors import InputError
 from qreason.samples import wrap
@@ -64,7 +65,7 @@ class Task:
     conditional: tuple[str, ...]
     speed_limits: Mapping[str, float] = field(default_factory=dict)
     episode_steps: int = 300
-    experiment_hold_s: tuple[float, float] = (0.02, 0.5)
+    experiment_hold_s: tuple[float, float] = EXPERIMENT_HOLD_S
     hold_exit: Mapping[str, float] = field(default_factory=dict)
     success_steps: int = 100
     success_tolerance: Mapping[str, float] = field(default_factory=dict)

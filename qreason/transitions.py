@@ -31,6 +31,7 @@ import clingo
 from qreason.errors import InputError
 from qreason.facts import Failed, Observed, emit, load_symbols, select
 from qreason.io import atomic_write_json, atomic_write_text
+from qreason.records import Pair
 
 __all__ = ["DIRECTIONS", "Action", "TransitionTable"]
 
@@ -87,7 +88,7 @@ class Action:
         return ",".join(f"{c}:{d}" for c, d in self.dirs)
 
 
-Pair = tuple[str, str]
+
 
 
 @dataclass

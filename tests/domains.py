@@ -7,7 +7,7 @@ import math
 from qreason.domain import ControlVariable, Domain, Variable
 from qreason.facts import Bar, emit
 from qreason.model import Constraint, QualitativeModel, Region, VariableInfo
-from qreason.planner import situation_facts
+from qreason.situation import situation_facts
 from qreason.statespace import StateSpace
 from qreason.transitions import Action, TransitionTable
 

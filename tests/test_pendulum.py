@@ -117,7 +117,7 @@ class _Planner:
     """Answers scripted plans in turn and records the bars of every query."""
 
     def __init__(self, plans, refuse_creeping=False):
-        from qreason.planner import Plan, PlanStep
+        from qreason.plans import Plan, PlanStep
 
         self.plans_left = [Plan(tuple(PlanStep(a, b, "u:std") for a, b in zip(p, p[1:], strict=False)))
                            for p in plans]

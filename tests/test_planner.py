@@ -20,8 +20,10 @@ from hypothesis import strategies as st
 from qreason.cli import main
 from qreason.errors import InputError, NoPlanError
 from qreason.io import atomic_write_text
-from qreason.planner import Plan, Planner, choose_plan, situation_facts, write_situation
+from qreason.planner import Planner
+from qreason.plans import Plan, choose_plan
 from qreason.rules import shipped_rules_dir
+from qreason.situation import situation_facts, write_situation
 from qreason.transitions import Action, TransitionTable
 from tests.domains import (
     FIG3,

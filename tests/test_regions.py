@@ -12,9 +12,11 @@ import clingo
 import numpy as np
 import pytest
 
+from qreason.boxes import conditions as _conditions
+from qreason.boxes import merge as _merge
 from qreason.errors import InputError
 from qreason.model import QualitativeModel
-from qreason.regions import TreeOptions, _conditions, _merge, induce, induce_full, label_names, make_settings
+from qreason.regions import TreeOptions, induce, induce_full, label_names, make_settings
 from qreason.samples import Samples
 
 _BENCH = Path(__file__).resolve().parents[1] / "examples" / "bench_induction.py"

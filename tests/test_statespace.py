@@ -12,8 +12,10 @@ from hypothesis import strategies as st
 from qreason.abstraction import abstract_trace
 from qreason.domain import ControlVariable, Domain, Variable
 from qreason.errors import InputError
-from qreason.planner import Planner, situation_facts
-from qreason.statespace import QuantitySpace, StateSpace
+from qreason.planner import Planner
+from qreason.quantity import QuantitySpace
+from qreason.situation import situation_facts
+from qreason.statespace import StateSpace
 from qreason.transitions import TransitionTable
 from tests.domains import cartpole_domain, cartpole_model, cartpole_space
 
@@ -215,7 +217,7 @@ def test_scalar_locate_equals_the_vectorised_one():
 
     import numpy as _np
 
-    from qreason.statespace import QuantitySpace
+    from qreason.quantity import QuantitySpace
 
     rng = _np.random.default_rng(0)
     spaces = [

@@ -10,8 +10,8 @@ import pytest
 from qreason.domains import get_task
 from qreason.explain import explain
 from qreason.learner import Learner, LearnerSettings
-from qreason.planner import situation_facts
 from qreason.records import PlanRecord
+from qreason.situation import situation_facts
 from qreason.switching import Bisection, SwitchingLandmark, caught_at_goal, straight_into_goal
 
 

@@ -12,7 +12,8 @@ import re
 import sys
 
 from qreason.errors import InputError, NoPlanError
-from qreason.planner import Knowledge, Plan, Planner
+from qreason.planner import Planner
+from qreason.plans import Knowledge, Plan
 
 __all__ = ["register", "run", "format_plans"]
 

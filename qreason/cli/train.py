@@ -176,7 +176,7 @@ def run(args: argparse.Namespace) -> int:
 
 def _transfer_line(rep: dict, learner) -> str:
     """One line on what a transferred run kept, from its ``transfer.json`` report."""
-    from qreason.statespace import display_scale
+    from qreason.quantity import display_scale
 
     def yes(flag: bool | None) -> str:
         return "not known yet" if flag is None else ("yes" if flag else "no")

@@ -20,7 +20,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 from qreason.io import atomic_savefig  # noqa: E402
-from qreason.planner import Plan, PlanStep  # noqa: E402
+from qreason.plans import Plan, PlanStep  # noqa: E402
 
 __all__ = ["plot_plans"]
 

@@ -1,0 +1,188 @@
+"""A parsed domain description and the task it becomes: the plant it builds, the settings it fixes.
+
+:class:`DomainDescription` is what :func:`qreason.domainfile.parse_description` makes of a TOML
+file; :meth:`DomainDescription.task` turns it into the :class:`DescribedTask` the learner learns
+from. A factory plant's keyword arguments are the ``[plant] kwargs``, updated by the caller's
+overrides (``qreason train --plant FIELD=VALUE``). A plant with a ``describe()`` method reports
+the numbers it fixes (``dt_s``, ``episode_steps``, ``controls`` name -> ``(low, high)``,
+``speed_limits`` velocity -> cap); they replace the description's, so a changed plant (a shorter
+step, a weaker motor) keeps the domain true to it. ``render`` is then called with the same keyword
+arguments as the factory (``render(obs, **kwargs)``). :func:`domain_settings` applies the
+description's ``[learner]`` and ``[execution]`` tables to a run's settings.
+
+>>> # task = load_description("cartpole.toml").task({"pole_length_m": 2.0})
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import importlib
+import re
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+from qreason.domain import Domain
+from qreason.errors import InputError
+from qreason.expression import Expression
+from qreason.records import LearnerSettings
+from qreason.task import Plant, Task
+
+__all__ = ["REF", "resolve_ref", "DescribedTask", "DomainDescription", "domain_settings", "no_plant"]
+
+#: A ``package.module:name`` reference (a plant factory, a render function).
+REF = re.compile(r"^[A-Za-z_][\w.]*:[A-Za-z_]\w*$")
+
+
+def resolve_ref(ref: str, where: str) -> Any:
+    """The object a ``package.module:name`` reference names.
+
+    :param ref: the reference.
+    :param where: the field it comes from.
+    """
+    if not isinstance(ref, str) or not REF.match(ref):
+        raise InputError(f"{where}: {ref!r} must read 'package.module:name'")
+    module, _, name = ref.partition(":")
+    try:
+        return getattr(importlib.import_module(module), name)
+    except (ImportError, AttributeError) as exc:
+        raise InputError(f"{where}: cannot import {ref!r}: {exc}") from exc
+
+
+@dataclass(frozen=True)
+class DescribedTask(Task):
+    """A :class:`Task` built from a description, with the settings the description fixes.
+
+    :param settings: ``{"learner": {...}, "execution": {...}}``: fields of
+        :class:`~qreason.learner.LearnerSettings` and :class:`~qreason.episode.ExecutionSettings`.
+    :param source: the description file it was read from (``None``: built in Python).
+    """
+
+    settings: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+    source: str | None = None
+
+
+@dataclass(frozen=True)
+class DomainDescription:
+    """A parsed, validated domain description (the TOML file's content).
+
+    :param domain: variables, chains, controls, initial and goal values, ``dt_s``.
+    :param observe: one expression per variable (``None``: the plant reports the variables).
+    :param plant: the ``[plant]`` table.
+    :param task_fields: the remaining :class:`Task` fields.
+    :param settings: the ``[learner]`` and ``[execution]`` tables.
+    :param source: the file it was read from.
+    :param summary: the one-line ``description``.
+    """
+
+    domain: Domain
+    observe: tuple[Expression, ...] | None
+    plant: Mapping[str, Any]
+    task_fields: Mapping[str, Any]
+    settings: Mapping[str, Mapping[str, Any]]
+    source: str | None = None
+    summary: str = ""
+
+    def plant_kwargs(self, overrides: Mapping[str, Any] | None = None) -> dict[str, Any]:
+        """The plant's keyword arguments: ``[plant] kwargs`` updated by ``overrides``."""
+        return {**dict(self.plant.get("kwargs", {})), **dict(overrides or {})}
+
+    def make_plant(self, overrides: Mapping[str, Any] | None = None) -> Plant:
+        """A fresh plant: a gymnasium environment through the adapter, or the factory's plant.
+
+        :param overrides: keyword arguments that replace the description's ``[plant] kwargs``.
+        """
+        kwargs = self.plant_kwargs(overrides)
+        if "gymnasium" in self.plant:
+            from qreason.gym_adapter import GymPlant, make_env
+
+            env = make_env(self.plant["gymnasium"], self.task_fields["episode_steps"], **kwargs)
+            return GymPlant(env, self.domain, self.observe, dict(self.task_fields["speed_limits"]))
+        plant = resolve_ref(self.plant["factory"], "plant.factory")(**kwargs)
+        if self.observe is None:
+            return plant
+        from qreason.gym_adapter import ObservedPlant
+
+        return ObservedPlant(plant, self.observe)
+
+    def task(self, overrides: Mapping[str, Any] | None = None) -> DescribedTask:
+        """The :class:`Task` the learner learns from.
+
+        :param overrides: plant keyword arguments that replace the description's (a changed
+            plant); the plant is built once to check them and to read what it ``describe()`` s.
+        :raises InputError: the plant refuses its keyword arguments.
+        """
+        render_ref = self.plant.get("render")
+        render = resolve_ref(render_ref, "plant.render") if render_ref else None
+        kwargs = self.plant_kwargs(overrides)
+        domain, fields = self.domain, dict(self.task_fields)
+        if kwargs:
+            where = "--plant" if overrides else "plant.kwargs"
+            try:
+                probe = self.make_plant(overrides)
+            except (TypeError, ValueError) as exc:
+                raise InputError(f"{where}: the {self.domain_name} plant refuses {_show(kwargs)} ({exc}); "
+                                 "give FIELD=VALUE pairs it takes") from exc
+            domain, fields = _described(probe, domain, fields, where)
+            if render is not None and "factory" in self.plant:
+                render = functools.partial(render, **kwargs)
+        return DescribedTask(
+            domain=domain, make_plant=functools.partial(self.make_plant, dict(overrides or {})),
+            settings=self.settings, source=self.source, render=render, **fields,
+        )
+
+    @property
+    def domain_name(self) -> str:
+        """The description's ``name``."""
+        return str(self.task_fields["name"])
+
+
+def _show(kwargs: Mapping[str, Any]) -> str:
+    return ", ".join(f"{k}={v!r}" for k, v in kwargs.items())
+
+
+def _described(plant: Any, domain: Domain, fields: dict[str, Any], where: str) -> tuple[Domain, dict[str, Any]]:
+    """The domain and task fields with the numbers a plant's ``describe()`` reports put in."""
+    describe = getattr(plant, "describe", None)
+    if not callable(describe):
+        return domain, fields
+    spec = describe()
+    if not isinstance(spec, Mapping):
+        raise InputError(f"{where}: the plant's describe() must return a table, got {spec!r}")
+    limits = dict(spec.get("controls", {}))
+    unknown = sorted(set(limits) - {c.name for c in domain.controls})
+    caps = dict(spec.get("speed_limits", {}))
+    unknown += sorted(set(caps) - set(domain.names))
+    if unknown:
+        raise InputError(f"{where}: the plant describes {unknown[0]!r}, which the description does not name")
+    controls = tuple(dataclasses.replace(c, low=float(limits[c.name][0]), high=float(limits[c.name][1]))
+                     if c.name in limits else c for c in domain.controls)
+    domain = dataclasses.replace(domain, controls=controls, dt_s=float(spec.get("dt_s", domain.dt_s)))
+    fields = {**fields, "speed_limits": {**dict(fields["speed_limits"]), **{k: float(v) for k, v in caps.items()}}}
+    if "episode_steps" in spec:
+        fields["episode_steps"] = int(spec["episode_steps"])
+    return domain, fields
+
+
+def no_plant() -> Plant:
+    """A plant factory for a task that is never run (it refuses)."""
+    raise InputError("a probe task has no plant")
+
+
+def domain_settings(task: Task, settings: LearnerSettings) -> LearnerSettings:
+    """``settings`` with the fields the task's
+    description fixes, where ``settings`` still holds the default.
+
+    :param task: the task (a plain :class:`Task` fixes nothing).
+    :param settings: the run's settings.
+    """
+    fixed = getattr(task, "settings", None) or {}
+    if not fixed:
+        return settings
+    learner_fixed, exec_fixed = dict(fixed.get("learner", {})), dict(fixed.get("execution", {}))
+    default_l, default_e = type(settings)(), type(settings.execution)()
+    execution = dataclasses.replace(settings.execution, **{
+        k: v for k, v in exec_fixed.items() if getattr(settings.execution, k) == getattr(default_e, k)})
+    changes = {k: v for k, v in learner_fixed.items() if getattr(settings, k) == getattr(default_l, k)}
+    return dataclasses.replace(settings, execution=execution, **changes)
