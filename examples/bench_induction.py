@@ -3,7 +3,7 @@
 Run: ``python examples/bench_induction.py`` (``--quick`` for a short run: 5 seeds, no 90000 timing).
 
 Every seed runs the paper's experimentation: episodes of 300 steps at 50 Hz from theta = -180 deg at
-rest, random forces held 20-500 ms (``qreason.samples.experiment``). The truth is
+rest, random forces held 20-500 ms (``qreason.experiment.experiment``). The truth is
 ``theta_ddot = Q+(F)`` for ``-90 deg < theta < 90 deg`` and ``Q-(F)`` outside. A seed has the
 *right regions* when the model has exactly two regions, both conditioned on ``theta`` only, with
 ``Q+(F)`` around the top and ``Q-(F)`` around the bottom. Its two boundary errors are the distances
@@ -34,11 +34,13 @@ from dataclasses import dataclass, field  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from qreason.cli.induce import cartpole_environment  # noqa: E402
+from qreason.domains import get_task  # noqa: E402
+from qreason.experiment import experiment  # noqa: E402
 from qreason.model import QualitativeModel  # noqa: E402
 from qreason.pade import PadeOptions  # noqa: E402
 from qreason.regions import InductionSettings, induce_full, make_settings  # noqa: E402
-from qreason.samples import Environment, Samples, experiment  # noqa: E402
+from qreason.samples import Samples  # noqa: E402
+from qreason.task import Task  # noqa: E402
 
 EPISODES = (1, 3, 10, 30)
 
@@ -51,9 +53,9 @@ def settings(pade: PadeOptions | None = None) -> InductionSettings:
     )
 
 
-def collect(seed: int, episodes: int, env: Environment | None = None) -> Samples:
-    """The samples of ``episodes`` experimentation episodes of seed ``seed``."""
-    return experiment(env or cartpole_environment(), np.random.default_rng(seed), episodes)
+def collect(seed: int, episodes: int, task: Task | None = None) -> Samples:
+    """The samples of ``episodes`` experimentation episodes of seed ``seed`` on the cart-pole."""
+    return experiment(task or get_task("cartpole"), np.random.default_rng(seed), episodes, circular=["theta"])
 
 
 def right_regions(model: QualitativeModel) -> bool:
@@ -114,14 +116,14 @@ def evaluate(episodes: int, seeds: range, pade: PadeOptions | None = None,
     :param pade: tube regression settings (default: the library's).
     :param data: a cache of collected samples by ``(seed, episodes)``.
     """
-    env = cartpole_environment()
+    task = get_task("cartpole")
     result = Evaluation(episodes, len(seeds))
     st = settings(pade)
     for seed in seeds:
         key = (seed, episodes)
         samples = data.get(key) if data is not None else None
         if samples is None:
-            samples = collect(seed, episodes, env)
+            samples = collect(seed, episodes, task)
             if data is not None:
                 data[key] = samples
         model = induce_full(samples, st, np.random.default_rng(seed)).model

@@ -8,8 +8,9 @@ Variants:
   a plan turns short and tuned by bisection);
 * ``qreason-plain``: the same without landmark discovery (the loop of the executor issue);
 * ``qreason-uniform``: the plain loop with the plan chosen uniformly among all plans up to depth 12;
-* ``paper-literal``: observed transitions only, a uniform choice among all plans up to depth 12,
-  no landmark discovery, exactly 3 experimentation episodes, each a fresh random schedule
+* ``observed-only``: observed transitions only (nothing deduced: not the paper's method), a
+  uniform choice among all plans up to depth 12, no landmark discovery, exactly 3 experimentation
+  episodes, each a fresh random schedule
   (``--transitions observed --plan-choice uniform --no-landmarks --max-experimentation 3
   --no-alternate``);
 * ``qreason-noise20``: the default with 20 N Gaussian force noise and a 0.05 switching margin
@@ -34,7 +35,7 @@ VARIANTS = {
     "qreason": {"transitions": "hypotheses", "plan_choice": "shortest", "landmarks": True},
     "qreason-plain": {"transitions": "hypotheses", "plan_choice": "shortest", "landmarks": False},
     "qreason-uniform": {"transitions": "hypotheses", "plan_choice": "uniform", "landmarks": False},
-    "paper-literal": {"transitions": "observed", "plan_choice": "uniform", "landmarks": False,
+    "observed-only": {"transitions": "observed", "plan_choice": "uniform", "landmarks": False,
                       "max_experimentation": 3, "alternate": False},
     "qreason-noise20": {"transitions": "hypotheses", "plan_choice": "shortest", "landmarks": True,
                         "plant": {"force_noise_n": 20.0}, "margin": 0.05},
@@ -108,7 +109,7 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=20)
     parser.add_argument("--episodes", type=int, default=100)
     parser.add_argument("--jobs", type=int, default=2)
-    parser.add_argument("--variants", default="qreason,qreason-plain,qreason-uniform,paper-literal",
+    parser.add_argument("--variants", default="qreason,qreason-plain,qreason-uniform,observed-only",
                         help=f"comma-separated, of: {', '.join(VARIANTS)}")
     parser.add_argument("--save", default=None, help="write the raw records to this JSON file")
     parser.add_argument("--quick", action="store_true", help="2 seeds x 5 episodes of the default variant (CI)")

@@ -7,9 +7,11 @@ results into the paper's Figure 5 (mean episode reward against episode, with a 9
 optimal-control bound) and a Markdown table.
 
 Algorithms: ``qualitative`` (the default qreason loop, with landmark discovery),
-``qualitative-plain`` (without it), ``literal`` (the paper's variant: observed transitions
-only, a uniform choice among all plans, no landmark discovery, exactly 3 experimentation
-episodes of fresh random schedules) and ``ddpg`` (stable-baselines3, see :mod:`qreason.baselines.ddpg`).
+``qualitative-plain`` (without it), ``observed-only`` (observed transitions only, nothing
+deduced, a uniform choice among all plans, no landmark discovery, exactly 3 experimentation
+episodes of fresh random schedules: not the paper's method, which deduces transitions beside
+observing them, but what is left of it without deduction) and ``ddpg`` (stable-baselines3, see
+:mod:`qreason.baselines.ddpg`).
 """
 
 from __future__ import annotations
@@ -33,7 +35,7 @@ __all__ = ["ALGORITHMS", "run_job", "load_results", "sweep", "report", "RANDOM_R
 
 log = logging.getLogger(__name__)
 
-ALGORITHMS = ("qualitative", "qualitative-plain", "literal", "ddpg")
+ALGORITHMS = ("qualitative", "qualitative-plain", "observed-only", "ddpg")
 #: The mean episode reward of uniformly random forces on the cart-pole (the "0%" of the table).
 RANDOM_REWARD = -8.38
 RESULTS = "results.jsonl"
@@ -46,7 +48,7 @@ def _qualitative(seed: int, episodes: int, variant: str) -> dict[str, Any]:
     settings = LearnerSettings(seed=seed)
     if variant == "qualitative-plain":
         settings = replace(settings, discover_landmarks=False)
-    elif variant == "literal":
+    elif variant == "observed-only":
         settings = replace(settings, discover_landmarks=False, transitions="observed", max_experimentation=3,
                            alternate_experiments=False, execution=replace(settings.execution, plan_choice="uniform"))
     learner = Learner(get_task("cartpole"), settings)

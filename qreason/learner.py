@@ -30,13 +30,14 @@ from qreason.acceleration import AccelerationField
 from qreason.episode import PlannedEpisode
 from qreason.errors import InputError
 from qreason.executor import Chain, ControlTranslation, Executor
+from qreason.experiment import chains_of, episode_samples, random_episode
 from qreason.knowledge import Knowledge
 from qreason.memory import PlanMemory
 from qreason.model import QualitativeModel, model_changes
 from qreason.planner import Planner
 from qreason.records import EpisodeSummary, EpisodeTrace, LearnerSettings, Pair
 from qreason.regions import Induction, TreeOptions, induce_full, make_settings
-from qreason.samples import Samples, random_schedule, samples_from_positions
+from qreason.samples import Samples
 from qreason.situation import situation_facts
 from qreason.statespace import StateSpace
 from qreason.switching import SwitchingLandmark
@@ -230,50 +231,13 @@ class Learner:
         return bool(loose)
 
     def _experiment(self) -> EpisodeTrace:
-        """One episode of random forces held for random durations."""
-        domain = self.task.domain
-        steps = self.task.episode_steps
-        limits = [(c.low, c.high) for c in domain.controls]
-        plant = self._plant
-        obs = [np.asarray(plant.reset(self.rng), dtype=float)]
-        forces = np.empty((steps, len(limits)))
+        """One episode of random controls held for random durations (:func:`~qreason.experiment.random_episode`)."""
         previous = [t.controls[0] for t in self.traces if t.kind == "experiment"][-1:]
-        for j, (lo, hi) in enumerate(limits):
-            scale = max(abs(lo), abs(hi))
-            f, _ = random_schedule(self.rng, 1, steps, domain.dt_s, scale, self.task.experiment_hold_s)
-            schedule = f[0]
-            neutral = domain.controls[j].neutral
-            if (self.settings.alternate_experiments and previous
-                    and np.sign(schedule[0] - neutral) == np.sign(previous[0][j] - neutral)):
-                schedule = 2 * neutral - schedule  # mirrored: as likely, and it starts the other way
-            forces[:, j] = np.clip(schedule, lo, hi)
-        rewards = np.empty(steps)
-        for t in range(steps):
-            nxt, rewards[t] = plant.step(forces[t])
-            obs.append(np.asarray(nxt, dtype=float))
-        return EpisodeTrace(forces, np.array(obs), rewards, kind="experiment")
+        trace, _ = random_episode(self.task, self._plant, self.rng, previous[0] if previous else None,
+                                  alternate=self.settings.alternate_experiments)
+        return trace
 
     # -- feedback and refinement ---------------------------------------------------------------
-    def _episode_samples(self, trace: EpisodeTrace, episode: int) -> Samples:
-        """Induction samples of one episode: per chain, action, position, velocity, acceleration."""
-        domain = self.task.domain
-        names = domain.names
-        columns: dict[str, np.ndarray] = {}
-        for chain in self.chains():
-            for j, control in enumerate(domain.controls):
-                part = samples_from_positions(
-                    trace.observations[:, names.index(chain.position)], trace.controls[:, j], domain.dt_s,
-                    chain.period, self.task.speed_limits.get(chain.velocity), action_name=control.name,
-                    position_name=chain.position,
-                )
-                columns.update(part.columns)
-        if self.settings.drop_switch_samples:
-            k = columns["step"].astype(int)
-            same = np.all(trace.controls[k - 1] == trace.controls[k], axis=1)
-            columns = {n: c[same] for n, c in columns.items()}
-        columns["episode"] = np.full(len(next(iter(columns.values()))), float(episode))
-        return Samples(columns)
-
     def _feedback(self, trace: EpisodeTrace) -> None:
         """Add the episode's trace and samples; failed transitions become negative evidence."""
         self.traces.append(trace)
@@ -285,7 +249,9 @@ class Learner:
             self.transitions.add_failure(src, dst)
 
     def _samples_of(self, traces: list[EpisodeTrace], first: int) -> Samples:
-        parts = [self._episode_samples(tr, first + e) for e, tr in enumerate(traces)]
+        chains = self.chains()
+        parts = [episode_samples(self.task, tr, first + e, chains, self.settings.drop_switch_samples)
+                 for e, tr in enumerate(traces)]
         return Samples({n: np.concatenate([p[n] for p in parts]) for n in parts[0].names})
 
     def refine(self) -> None:
@@ -408,12 +374,7 @@ class Learner:
     def chains(self) -> list[Chain]:
         """The derivative chain of every induced acceleration, with its period once discovered circular."""
         domain = self.task.domain
-        out = []
-        for dep in self.task.dependents:
-            vel = self.task.velocity_of(dep)
-            pos = self.task.position_of(vel)
-            out.append(Chain(pos, vel, dep, domain.variable(pos).span if pos in self._circular else None))
-        return out
+        return chains_of(self.task, {n: span for n in self._circular if (span := domain.variable(n).span) is not None})
 
     def executor(self) -> Executor:
         """The executor with the current acceleration fields and top speeds."""

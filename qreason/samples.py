@@ -1,4 +1,4 @@
-"""Numerical samples with named columns, their files, and the experimentation helper.
+"""Numerical samples with named columns, their files, random schedules, and samples from positions.
 
 A :class:`Samples` is a set of equally long, finite, 1-D float columns (``F``, ``theta``,
 ``theta_dot``, ``theta_ddot``, ...). It is validated on construction: a NaN or infinite value,
@@ -8,10 +8,10 @@ asking for an unknown name, or for a constant column where variation is needed, 
 Files: CSV (one header line of names, then one row per sample) and NPZ (one array per column),
 both written atomically.
 
-Experimentation (the paper's episodes): from the start state, random forces held for random
-durations of 20-500 ms. The environment is a :class:`Environment` of plain callables, so this
-module knows nothing of any particular domain. The environment reports one observed position
-``q`` per step; speed and acceleration are differenced from it::
+Experimentation (the paper's episodes, :mod:`qreason.experiment`): from the start state, random
+forces held for random durations (:func:`random_schedule`, 20-500 ms on the cart-pole). Of
+every observed position ``q`` (:func:`samples_from_positions`) speed and acceleration are
+differenced::
 
     v_k = wrap(q_k - q_{k-1}) / dt          (mean speed over step k-1, k = 1..T)
     a_k = (v_{k+1} - v_k) / dt              (acceleration about t_k, k = 1..T-1)
@@ -29,7 +29,7 @@ import logging
 import math
 import os
 import zipfile
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -41,10 +41,8 @@ from qreason.io import atomic_path, atomic_save_npz
 
 __all__ = [
     "Samples",
-    "Environment",
     "random_schedule",
     "samples_from_positions",
-    "experiment",
     "wrap",
 ]
 
@@ -220,42 +218,6 @@ def _load_csv(path: Path) -> Samples:
     return Samples({name: values[:, j] for j, name in enumerate(header)})
 
 
-# -- experimentation ---------------------------------------------------------------------------
-@dataclass(frozen=True)
-class Environment:
-    """A domain to experiment on, as plain callables (no simulator is imported here).
-
-    :param reset: put the environment into its start state; returns the observed position.
-    :param step: apply an action for one period ``dt_s``; returns the observed position.
-    :param dt_s: the control period.
-    :param force_limit_n: actions are drawn from ``[-force_limit_n, force_limit_n]``.
-    :param period: the period of a circular position (``2 pi`` for an angle), ``None`` if linear.
-    :param speed_limit: the speed the environment saturates at (samples touching it are
-        dropped), ``None`` if there is none.
-    :param rollout: optional fast path: forces of shape ``(B, T)`` -> the positions ``(B, T + 1)``
-        of ``B`` episodes from the start state, exactly as ``reset`` then ``T`` calls of ``step``.
-    :param action_name: the name of the action column (``F``).
-    :param position_name: the name of the position column; speed and acceleration get the
-        suffixes ``_dot`` and ``_ddot``.
-    """
-
-    reset: Callable[[], float]
-    step: Callable[[float], float]
-    dt_s: float
-    force_limit_n: float
-    period: float | None = None
-    speed_limit: float | None = None
-    rollout: Callable[[np.ndarray], np.ndarray] | None = None
-    action_name: str = "u"
-    position_name: str = "q"
-
-    def __post_init__(self) -> None:
-        for name in ("dt_s", "force_limit_n"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0):
-                raise InputError(f"Environment.{name} must be a positive number, got {value!r}")
-
-
 def random_schedule(
     rng: np.random.Generator,
     episodes: int,
@@ -342,45 +304,3 @@ def samples_from_positions(
     if speed_limit is not None:
         keep = np.maximum(np.abs(v[k - 1]), np.abs(v[k])) < CLIP_FRACTION * speed_limit
     return Samples({n: c[keep] for n, c in columns.items()})
-
-
-def experiment(
-    env: Environment,
-    rng: np.random.Generator,
-    episodes: int,
-    steps_per_episode: int = 300,
-    hold_s: tuple[float, float] = EXPERIMENT_HOLD_S,
-) -> Samples:
-    """Run experimentation episodes and return their samples.
-
-    Every episode starts from ``env.reset()`` and applies a :func:`random_schedule`.
-
-    :param env: the environment.
-    :param rng: the source of every random choice.
-    :param episodes: the number of episodes.
-    :param steps_per_episode: the steps of each episode (300 at 50 Hz: 6 s).
-    :param hold_s: the shortest and longest hold duration of a force.
-    :returns: the samples of all episodes, with an ``episode`` column.
-    """
-    forces, segments = random_schedule(rng, episodes, steps_per_episode, env.dt_s, env.force_limit_n, hold_s)
-    if env.rollout is not None:
-        positions = np.asarray(env.rollout(forces), dtype=float).reshape(episodes, steps_per_episode + 1)
-    else:
-        positions = np.empty((episodes, steps_per_episode + 1))
-        for e in range(episodes):
-            positions[e, 0] = env.reset()
-            for t in range(steps_per_episode):
-                positions[e, t + 1] = env.step(float(forces[e, t]))
-    parts = []
-    for e in range(episodes):
-        part = samples_from_positions(
-            positions[e], forces[e], env.dt_s, env.period, env.speed_limit, segments[e],
-            env.action_name, env.position_name,
-        )
-        parts.append({**part.columns, "episode": np.full(len(part), float(e))})
-    joined = {n: np.concatenate([p[n] for p in parts]) for n in parts[0]}
-    result = Samples(joined)
-    dropped = episodes * (steps_per_episode - 1) - len(result)
-    _log.info("experimentation: %d episodes, %d samples (%d dropped at the speed limit)",
-              episodes, len(result), dropped)
-    return result

@@ -100,7 +100,7 @@ def test_same_seed_same_run():
     assert [s.reward for s in a.summaries] != [s.reward for s in c.summaries]
 
 
-def test_literal_variant_uses_observed_transitions_only():
+def test_observed_only_variant_uses_observed_transitions_only():
     learner = _train(0, 4, transitions="observed")
     for s in learner.summaries[3:]:
         for p in s.plans:
@@ -115,11 +115,12 @@ def test_state_round_trip_continues_identically():
 
 
 def test_experiments_on_while_a_region_boundary_is_unsupported():
-    """Seed 13 with 20 N force noise: three random episodes never lift the pole past -75 deg on one
-    side, so the tree puts the Q+/Q- boundary at -15 deg, in a 170 deg gap without samples. The
-    learner experiments on (a fourth episode leaves a 21 deg gap, a fifth 11 deg), the boundary
-    lands near -90 deg and the first planned episode balances; held to three experiments it does
-    not."""
+    """When random episodes leave a side of the state space unvisited, the tree puts a region boundary
+    anywhere in the unsampled gap; experimenting on until every boundary has samples near it places
+    it where the constraint changes. The example is seed 13 under 20 N force noise: three episodes
+    never lift the pole past -75 deg on one side, the Q+/Q- boundary lands at -15 deg in a 170 deg
+    gap; a fourth and a fifth episode bring it near -90 deg and the first planned episode balances,
+    while held to three experiments the run does not."""
 
     task = get_task("cartpole", {"force_noise_n": 20.0})
     adaptive = Learner(task, LearnerSettings(seed=13))
@@ -151,10 +152,10 @@ def test_max_experimentation_must_cover_the_experimentation():
 
 
 def test_a_swing_past_the_goal_inside_the_hold_band_is_caught():
-    """Seed 9: the first planned swing-up arrives at the top a little too fast. Inside the hold band
-    (15 deg, 2 rad/s) the goal counts as reached and the hold brakes it back; without that capture
-    the last step fails, the re-plan from 0..90/pos goes the long way round and the episode does
-    not balance."""
+    """A swing that passes the goal state a little too fast, but inside the hold band (15 deg, 2 rad/s),
+    counts as reaching the goal and the hold brakes it back; without that capture its last step
+    fails and the re-plan from just past the top goes the long way round. The example is seed 9,
+    whose first planned swing-up arrives too fast: caught it balances, uncaught it does not."""
     from dataclasses import replace
 
     caught = _train(9, 4)
@@ -170,8 +171,9 @@ def test_a_swing_past_the_goal_inside_the_hold_band_is_caught():
 
 
 def test_experiments_alternate_the_first_push():
-    """Each random schedule that would start the same way as the previous one is mirrored: seed 9
-    under 20 N noise drew three schedules that all push right first."""
+    """Each random schedule that would start the same way as the previous one is mirrored, so both
+    departures from the start state are observed; the draws themselves are unchanged. The example
+    is seed 9 under 20 N noise, whose three schedules all push right first."""
     from dataclasses import replace
 
 

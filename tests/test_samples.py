@@ -1,4 +1,4 @@
-"""Samples: validation, CSV/NPZ files, and the experimentation helper."""
+"""Samples: validation, CSV/NPZ files, random schedules, samples from positions."""
 
 from __future__ import annotations
 
@@ -9,13 +9,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from qreason.cli.induce import cartpole_environment
 from qreason.errors import InputError
 from qreason.samples import (
     CLIP_FRACTION,
-    Environment,
     Samples,
-    experiment,
     random_schedule,
     samples_from_positions,
     wrap,
@@ -162,44 +159,6 @@ def test_samples_touching_the_speed_limit_are_dropped():
     s = samples_from_positions(q, np.zeros(150), dt, speed_limit=2 * math.pi)
     assert len(s) < 149
     assert np.all(np.abs(s["q_dot"]) < CLIP_FRACTION * 2 * math.pi)
-
-
-def _double_integrator(period: float | None) -> Environment:
-    state = {"q": 0.0, "v": 0.0}
-
-    def reset() -> float:
-        state.update(q=0.0, v=0.0)
-        return 0.0
-
-    def step(force: float) -> float:
-        state["q"] += state["v"] * 0.05 + 0.5 * force * 0.05**2
-        state["v"] += force * 0.05
-        return float(wrap(state["q"], period)) if period else state["q"]
-
-    return Environment(reset, step, 0.05, 2.0, period=period, action_name="u", position_name="p")
-
-
-def test_experiment_on_a_generic_environment_recovers_the_acceleration():
-    env = _double_integrator(period=2 * math.pi)
-    s = experiment(env, np.random.default_rng(1), episodes=4, steps_per_episode=120)
-    assert set(s.names) == {"u", "p", "p_dot", "p_ddot", "segment", "step", "episode"}
-    assert len(s) == 4 * 119
-    # q_ddot = u exactly, even at switches, because the averaged force is paired with it
-    np.testing.assert_allclose(s["p_ddot"], s["u"], atol=1e-7)
-    assert set(np.unique(s["episode"])) == {0.0, 1.0, 2.0, 3.0}
-
-
-def test_cartpole_rollout_path_equals_step_path_and_prefixes_agree():
-    env = cartpole_environment()
-    fast = experiment(env, np.random.default_rng(7), 3)
-    slow_env = Environment(env.reset, env.step, env.dt_s, env.force_limit_n, env.period, env.speed_limit,
-                           None, env.action_name, env.position_name)
-    slow = experiment(slow_env, np.random.default_rng(7), 3)
-    for name in fast.names:
-        np.testing.assert_allclose(fast[name], slow[name], atol=1e-9)
-    longer = experiment(env, np.random.default_rng(7), 5)  # more episodes extend the same experiment
-    first = longer.take(longer["episode"] < 3)
-    np.testing.assert_array_equal(first["theta_ddot"], fast["theta_ddot"])
 
 
 def test_cartpole_acceleration_matches_the_dynamics_at_the_mid_step_state():

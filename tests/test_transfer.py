@@ -23,7 +23,7 @@ META = {"domain": "cartpole", "plant": {}}
 
 @pytest.fixture(scope="module")
 def source() -> Learner:
-    """Seed 0 on the paper's plant: the landmark is discovered in episode 4 and tuned afterwards."""
+    """A source run whose switching landmark is tuned (seed 0 on the paper's plant: discovered in episode 4)."""
     learner = Learner(get_task("cartpole"), LearnerSettings(seed=0))
     for _ in range(12):
         learner.run_episode()

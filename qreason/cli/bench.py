@@ -19,7 +19,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         "OUT/figure5.png (mean episode reward with a 95%% band, the optimal-control bound) and OUT/table.md.",
     )
     p.add_argument("--algos", default="qualitative,ddpg",
-                   help="comma-separated: qualitative, qualitative-plain, literal, ddpg (default: qualitative,ddpg)")
+                   help="comma-separated: qualitative, qualitative-plain, observed-only, ddpg "
+                   "(default: qualitative,ddpg)")
     p.add_argument("--runs", type=int, default=20, help="seeds per algorithm (20)")
     p.add_argument("--episodes", type=int, default=200, help="episodes per run (200)")
     p.add_argument("--jobs", type=int, default=2, help="parallel jobs (2)")

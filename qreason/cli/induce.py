@@ -1,8 +1,10 @@
 """``qreason induce``: learn the qualitative model (Padé + a pruned decision tree) from samples.
 
 ``qreason induce SAMPLES --x F --y theta_ddot --c theta,theta_dot --circular theta --out DIR``
-reads a ``.csv`` or ``.npz`` of samples; ``qreason induce --collect cartpole --episodes 3
---seed S --out DIR`` runs the paper's experimentation episodes on the cart-pole first and also
+reads a ``.csv`` or ``.npz`` of samples; ``qreason induce --collect DOMAIN --episodes 3
+--seed S --out DIR`` runs the paper's random experimentation episodes on a domain's plant first
+(a shipped domain such as ``cartpole``, or a description file; the variables default to the
+domain's controls, induced and conditional variables, its circular variables wrap) and also
 writes ``samples.npz``. Both print the model and write ``model.json``, ``model.txt``,
 ``model.lp`` and ``model.png`` to ``DIR``.
 """
@@ -12,6 +14,7 @@ from __future__ import annotations
 import argparse
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -19,9 +22,9 @@ from qreason.errors import InputError
 from qreason.io import atomic_write_text, ensure_dir
 from qreason.pade import LOCAL_MODELS, WEIGHTS, PadeOptions
 from qreason.regions import Induction, TreeOptions, induce_full, make_settings
-from qreason.samples import Environment, Samples, experiment
+from qreason.samples import Samples
 
-__all__ = ["register", "run", "cartpole_environment", "MODEL_LP_HEADER"]
+__all__ = ["register", "run", "MODEL_LP_HEADER"]
 
 #: The header of ``model.lp``: the predicates the planner reads.
 MODEL_LP_HEADER = """\
@@ -35,31 +38,6 @@ MODEL_LP_HEADER = """\
 %                             across +-180 deg). For reading only: which qualitative values lie in
 %                             a region is derived by the state space, which knows the landmarks.
 """
-
-_DOMAINS = ("cartpole",)
-
-
-def cartpole_environment() -> Environment:
-    """The cart-pole of :mod:`sim.cartpole` as an experimentation :class:`Environment`.
-
-    It observes ``theta`` (wrapped to ``(-pi, pi]``); the pole starts hanging down at rest.
-    """
-    from sim.cartpole import CartPole
-
-    pole = CartPole()
-    params = pole.params
-    return Environment(
-        reset=lambda: float(pole.reset()[2]),
-        step=lambda force_n: float(pole.step(force_n)[0]),
-        dt_s=params.dt_s,
-        force_limit_n=params.force_limit_n,
-        period=2 * math.pi,
-        speed_limit=params.max_speed_rad_s,
-        rollout=lambda forces_n: pole.rollout(forces_n)[..., 2],
-        action_name="F",
-        position_name="theta",
-    )
-
 
 def _names(text: str | None) -> list[str]:
     return [n.strip() for n in (text or "").split(",") if n.strip()]
@@ -97,7 +75,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         "decision tree. Writes model.json, model.txt, model.lp and model.png to --out.",
     )
     p.add_argument("samples", nargs="?", metavar="SAMPLES", help="a .csv (header of names) or .npz file")
-    p.add_argument("--collect", choices=_DOMAINS, help="run experimentation episodes on this domain first")
+    p.add_argument("--collect", metavar="NAME|FILE.toml",
+                   help="run random experimentation episodes on this domain's plant first (e.g. cartpole)")
     p.add_argument("--episodes", type=int, default=3, help="episodes to collect with --collect (default 3)")
     p.add_argument("--seed", type=int, default=0, help="seed of every random choice (default 0)")
     p.add_argument("--x", help="action variables, comma-separated (e.g. F)")
@@ -118,21 +97,28 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-def _collect(args: argparse.Namespace) -> tuple[Samples, dict]:
+def _collect(args: argparse.Namespace) -> tuple[Samples, dict[str, Any]]:
+    from qreason.domains import get_task
+    from qreason.experiment import experiment
+
     if args.samples:
         raise InputError("give either a SAMPLES file or --collect, not both")
     if args.episodes < 1:
         raise InputError(f"--episodes must be at least 1, got {args.episodes}")
-    env = cartpole_environment()
-    samples = experiment(env, np.random.default_rng(args.seed), args.episodes)
-    defaults = {"x": "F", "y": "theta_ddot", "c": "theta,theta_dot", "circular": "theta",
-                "units": {"theta": "rad", "theta_dot": "rad/s"}}
+    task = get_task(args.collect)
+    circular = [n for n in task.measure_wrapped if n in task.conditional]
+    samples = experiment(task, np.random.default_rng(args.seed), args.episodes, circular=circular)
+    domain = task.domain
+    defaults = {"x": ",".join(c.name for c in domain.controls), "y": ",".join(task.dependents),
+                "c": ",".join(task.conditional),
+                "circular": ",".join(f"{n}:{domain.variable(n).span!r}" for n in circular),
+                "units": {v.name: v.unit for v in domain.variables}}
     return samples, defaults
 
 
 def _induce(args: argparse.Namespace) -> tuple[Induction, Samples | None]:
     collected = None
-    defaults: dict = {"units": {}}
+    defaults: dict[str, Any] = {"units": {}}
     if args.collect:
         collected, defaults = _collect(args)
         samples = collected

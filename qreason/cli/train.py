@@ -51,7 +51,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--rules", default=None, metavar="DIR", help="an edited copy of the ASP rules")
     p.add_argument("--transitions", choices=["hypotheses", "observed"], default="hypotheses",
                    help="hypotheses: observed transitions plus continuity hypotheses into the goal (default); "
-                   "observed: observed transitions only (the paper's literal variant)")
+                   "observed: observed transitions only, nothing deduced (not the paper's method, which also "
+                   "deduces them)")
     p.add_argument("--plan-choice", choices=["shortest", "uniform"], default="shortest",
                    help="shortest: uniform among the shortest plans (default); uniform: among all up to DEPTH")
     p.add_argument("--plant", default=None, metavar="FIELD=VALUE,...",

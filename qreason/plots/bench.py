@@ -15,7 +15,7 @@ from qreason.io import atomic_savefig  # noqa: E402
 
 __all__ = ["plot_figure5"]
 
-_COLOURS = {"qualitative": "tab:red", "qualitative-plain": "tab:orange", "literal": "tab:purple",
+_COLOURS = {"qualitative": "tab:red", "qualitative-plain": "tab:orange", "observed-only": "tab:purple",
             "ddpg": "tab:blue"}
 
 

@@ -1,0 +1,139 @@
+"""Experiments: random controls held for random durations, run on a plant, and the samples they give.
+
+An experimentation episode (:func:`random_episode`) starts the plant, draws a random schedule
+for every control (uniform in its limits, each value held for a random duration in the task's
+``experiment_hold_s``, :func:`~qreason.samples.random_schedule`) and applies it. Optionally the
+schedule is mirrored about the neutral control when it would start the same way as the previous
+experiment's (``alternate``). :func:`episode_samples` turns an episode into induction samples: per
+derivative chain, the control, the position, the velocity and the acceleration differenced from
+the observed positions. :func:`experiment` does both for several episodes (``qreason induce
+--collect``); the learner calls the two parts itself. Any :class:`~qreason.task.Plant` serves.
+
+>>> # samples = experiment(get_task("cartpole"), np.random.default_rng(0), episodes=3)
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+
+from qreason.errors import InputError
+from qreason.executor import Chain
+from qreason.records import EpisodeTrace
+from qreason.samples import Samples, random_schedule, samples_from_positions
+from qreason.task import Plant, Task
+
+__all__ = ["random_episode", "episode_samples", "chains_of", "experiment"]
+
+
+def random_episode(task: Task, plant: Plant, rng: np.random.Generator, previous: np.ndarray | None = None,
+                   alternate: bool = False) -> tuple[EpisodeTrace, np.ndarray]:
+    """One episode of random controls held for random durations.
+
+    :param task: the task (controls and their limits, step time, episode length, hold range).
+    :param plant: the plant to run (reset first, with ``rng``).
+    :param rng: the source of every random choice.
+    :param previous: the first control values of the previous experiment (``None``: none).
+    :param alternate: mirror a control's schedule about its neutral value when it would start on
+        the same side as ``previous``.
+    :returns: the trace (kind ``experiment``) and the segment id of every step (one id per held
+        value, counted from 0).
+    """
+    domain = task.domain
+    steps = task.episode_steps
+    obs = [np.asarray(plant.reset(rng), dtype=float)]
+    controls = np.empty((steps, len(domain.controls)))
+    segments = np.zeros(steps, dtype=np.int64)
+    for j, control in enumerate(domain.controls):
+        scale = max(abs(control.low), abs(control.high))
+        f, seg = random_schedule(rng, 1, steps, domain.dt_s, scale, task.experiment_hold_s)
+        schedule = f[0]
+        neutral = control.neutral
+        if (alternate and previous is not None
+                and np.sign(schedule[0] - neutral) == np.sign(previous[j] - neutral)):
+            schedule = 2 * neutral - schedule  # mirrored: as likely, and it starts the other way
+        controls[:, j] = np.clip(schedule, control.low, control.high)
+        if j == 0:
+            segments = seg[0]
+    rewards = np.empty(steps)
+    for t in range(steps):
+        nxt, rewards[t] = plant.step(controls[t])
+        obs.append(np.asarray(nxt, dtype=float))
+    return EpisodeTrace(controls, np.array(obs), rewards, kind="experiment"), segments
+
+
+def chains_of(task: Task, periods: Mapping[str, float] | None = None) -> list[Chain]:
+    """The derivative chain of every induced acceleration of ``task``.
+
+    :param task: the task (its dependents and derivative chains).
+    :param periods: position -> period, for the positions known to be circular.
+    """
+    periods = periods or {}
+    out = []
+    for dep in task.dependents:
+        vel = task.velocity_of(dep)
+        pos = task.position_of(vel)
+        out.append(Chain(pos, vel, dep, periods.get(pos)))
+    return out
+
+
+def episode_samples(task: Task, trace: EpisodeTrace, episode: int, chains: Sequence[Chain],
+                    drop_switch_samples: bool = False, segments: np.ndarray | None = None) -> Samples:
+    """Induction samples of one episode: per chain, control, position, velocity, acceleration.
+
+    :param task: the task (names, step time, speed limits).
+    :param trace: the episode.
+    :param episode: its number (the ``episode`` column).
+    :param chains: the derivative chains to difference (:func:`chains_of`).
+    :param drop_switch_samples: leave out every sample whose acceleration straddles a control
+        switch (its averaged control is not the one that produced it).
+    :param segments: the segment id of every step (a ``segment`` column; ``None``: none).
+    """
+    domain = task.domain
+    names = domain.names
+    columns: dict[str, np.ndarray] = {}
+    for chain in chains:
+        for j, control in enumerate(domain.controls):
+            part = samples_from_positions(
+                trace.observations[:, names.index(chain.position)], trace.controls[:, j], domain.dt_s,
+                chain.period, task.speed_limits.get(chain.velocity), segments=segments,
+                action_name=control.name, position_name=chain.position,
+            )
+            columns.update(part.columns)
+    if drop_switch_samples:
+        k = columns["step"].astype(int)
+        same = np.all(trace.controls[k - 1] == trace.controls[k], axis=1)
+        columns = {n: c[same] for n, c in columns.items()}
+    columns["episode"] = np.full(len(next(iter(columns.values()))), float(episode))
+    return Samples(columns)
+
+
+def experiment(task: Task, rng: np.random.Generator, episodes: int, plant: Plant | None = None,
+               circular: Sequence[str] = ()) -> Samples:
+    """The samples of ``episodes`` random experimentation episodes on the task's plant.
+
+    :param task: the task.
+    :param rng: the source of every random choice.
+    :param episodes: how many episodes.
+    :param plant: the plant (default: a new one from the task).
+    :param circular: positions to difference the short way round their range (angles).
+    :returns: every episode's samples, with ``episode`` and ``segment`` columns (segment ids
+        unique over all episodes).
+    """
+    if episodes < 1:
+        raise InputError(f"need at least 1 experimentation episode, got {episodes}")
+    plant = plant if plant is not None else task.make_plant()
+    periods = {}
+    for name in circular:
+        span = task.domain.variable(name).span
+        if span is None:
+            raise InputError(f"{name} has no finite range, so it cannot be circular")
+        periods[name] = span
+    chains = chains_of(task, periods)
+    parts, offset = [], 0
+    for e in range(episodes):
+        trace, segments = random_episode(task, plant, rng)
+        parts.append(episode_samples(task, trace, e, chains, segments=segments + offset))
+        offset += int(segments.max()) + 1
+    return Samples({n: np.concatenate([p[n] for p in parts]) for n in parts[0].names})

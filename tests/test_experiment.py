@@ -1,0 +1,98 @@
+"""Experiments on any plant: random episodes, their samples, mirrored schedules, and the CLI's --collect."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from qreason.domain import ControlVariable, Domain, Variable
+from qreason.domains import get_task
+from qreason.experiment import chains_of, episode_samples, experiment, random_episode
+from qreason.samples import wrap
+from qreason.task import Task
+
+DT_S = 0.05
+
+
+class DoubleIntegrator:
+    """``p_ddot = u`` exactly, observed as ``(p, p_dot)``; ``p`` wraps when ``period`` is given."""
+
+    def __init__(self, period: float | None = None) -> None:
+        self.period = period
+        self.p = self.v = 0.0
+
+    def reset(self, rng: np.random.Generator) -> np.ndarray:
+        self.p = self.v = 0.0
+        return np.array([0.0, 0.0])
+
+    def step(self, controls: np.ndarray) -> tuple[np.ndarray, float]:
+        u = float(controls[0])
+        self.p += self.v * DT_S + 0.5 * u * DT_S**2
+        self.v += u * DT_S
+        p = float(wrap(self.p, self.period)) if self.period else self.p
+        return np.array([p, self.v]), -abs(p)
+
+
+def _task(period: float | None = None, steps: int = 120) -> Task:
+    low, high = (-math.pi, math.pi) if period else (None, None)
+    domain = Domain((Variable("p", "m", low, high, band=0.01), Variable("p_dot", "m/s", band=0.01)),
+                    (("p", "p_dot"), ("p_dot", "p_ddot")), (ControlVariable("u", "N", -2.0, 2.0),),
+                    initial={"p": 0.0, "p_dot": 0.0}, goal={"p": 1.0, "p_dot": 0.0}, dt_s=DT_S)
+    return Task("double", domain, lambda: DoubleIntegrator(period), ("p_ddot",), ("p", "p_dot"),
+                episode_steps=steps, experiment_hold_s=(DT_S, 10 * DT_S))
+
+
+def test_experiment_on_a_generic_plant_recovers_the_acceleration():
+    s = experiment(_task(2 * math.pi), np.random.default_rng(1), episodes=4, circular=["p"])
+    assert set(s.names) == {"u", "p", "p_dot", "p_ddot", "segment", "step", "episode"}
+    assert len(s) == 4 * 119
+    # p_ddot = u exactly, even at switches, because the averaged control is paired with it
+    np.testing.assert_allclose(s["p_ddot"], s["u"], atol=1e-7)
+    assert set(np.unique(s["episode"])) == {0.0, 1.0, 2.0, 3.0}
+    first = s.take(s["episode"] == 0)["segment"]
+    later = s.take(s["episode"] == 1)["segment"]
+    assert later.min() > first.max()  # segment ids are unique over the episodes
+
+
+def test_more_episodes_extend_the_same_experiment():
+    task = _task()
+    short = experiment(task, np.random.default_rng(7), 3)
+    longer = experiment(task, np.random.default_rng(7), 5)
+    first = longer.take(longer["episode"] < 3)
+    for name in short.names:
+        np.testing.assert_array_equal(first[name], short[name])
+
+
+def test_the_wrap_is_differenced_the_short_way_only_when_circular():
+    task = _task(period=2 * math.pi, steps=300)
+    trace, _ = random_episode(task, DoubleIntegrator(2 * math.pi), np.random.default_rng(3))
+    wrapped = episode_samples(task, trace, 0, chains_of(task, {"p": 2 * math.pi}))
+    linear = episode_samples(task, trace, 0, chains_of(task))
+    assert np.abs(wrapped["p_dot"]).max() < 10  # the largest speed two seconds of 2 N can reach
+    if np.abs(np.diff(trace.observations[:, 0])).max() > math.pi:  # the trace did wrap
+        assert np.abs(linear["p_dot"]).max() > 50
+
+
+def test_a_mirrored_schedule_starts_the_other_way_with_the_same_draws():
+    task = _task()
+    plain, _ = random_episode(task, DoubleIntegrator(), np.random.default_rng(5))
+    previous = plain.controls[0]
+    again, _ = random_episode(task, DoubleIntegrator(), np.random.default_rng(5), previous, alternate=True)
+    np.testing.assert_allclose(again.controls, -plain.controls)
+    kept, _ = random_episode(task, DoubleIntegrator(), np.random.default_rng(5), -previous, alternate=True)
+    np.testing.assert_array_equal(kept.controls, plain.controls)
+
+
+def test_the_cartpole_experiment_is_the_learners_experimentation():
+    from qreason.learner import Learner, LearnerSettings
+
+    task = get_task("cartpole")
+    samples = experiment(task, np.random.default_rng(4), 2, circular=["theta"])
+    learner = Learner(task, LearnerSettings(seed=4, alternate_experiments=False))
+    learner.run_episode()
+    learner.run_episode()
+    for k, trace in enumerate(learner.traces):
+        mine = samples.take(samples["episode"] == k)
+        theirs = episode_samples(task, trace, k, chains_of(task, {"theta": 2 * math.pi}))
+        np.testing.assert_array_equal(mine["theta_ddot"], theirs["theta_ddot"])
