@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import logging
 import time
-from collections.abc import Iterable
 from dataclasses import asdict
 from typing import Any
 
@@ -34,7 +33,7 @@ from qreason.experiment import chains_of, episode_samples, random_episode
 from qreason.knowledge import Knowledge
 from qreason.memory import PlanMemory
 from qreason.model import QualitativeModel, model_changes
-from qreason.planner import Planner
+from qreason.planner import CachedPlans, Planner
 from qreason.records import EpisodeSummary, EpisodeTrace, LearnerSettings, Pair
 from qreason.regions import Induction, TreeOptions, induce_full, make_settings
 from qreason.samples import Samples
@@ -47,25 +46,6 @@ from qreason.transitions import TransitionTable
 __all__ = ["LearnerSettings", "EpisodeSummary", "Learner"]
 
 log = logging.getLogger(__name__)
-
-
-class _CachedPlans:
-    """Remembers a planner's answers until its situation changes (the same query recurs every episode)."""
-
-    def __init__(self, planner: Planner) -> None:
-        self.planner = planner
-        self._answers: dict[tuple, list] = {}
-
-    def plans(self, init: str, goal: str, depth: int, *, barred: Iterable[tuple[str, str]] = ()) -> list:
-        """:meth:`Planner.plans`, from memory when asked the same before."""
-        key = (init, goal, depth, tuple(sorted(barred)))
-        if key not in self._answers:
-            self._answers[key] = self.planner.plans(init, goal, depth, barred=barred)
-        return self._answers[key]
-
-    def clear(self) -> None:
-        """Forget every answer (the situation changed)."""
-        self._answers.clear()
 
 
 class Learner:
@@ -102,7 +82,7 @@ class Learner:
         self._plant = task.make_plant()
         self._planner: Planner | None = None
         self._planner_key: tuple | None = None
-        self._cache: _CachedPlans | None = None
+        self._cache: CachedPlans | None = None
         self._cached_pairs: set[Pair] = set()
 
     @classmethod
@@ -356,7 +336,7 @@ class Learner:
             planner = Planner(rules_dir=self.settings.rules_dir, constants=constants)
             planner.add_facts(situation_facts(self.space, self.model, observed))
             self._planner, self._planner_key = planner, key
-            self._cache = _CachedPlans(planner)
+            self._cache = CachedPlans(planner)
             self._cached_pairs = set(observed.observed)
         elif set(observed.observed) != self._cached_pairs:
             # same space and model, new observations: flipped as externals (multi-shot), no re-grounding
@@ -366,7 +346,7 @@ class Learner:
             self._cached_pairs = set(observed.observed)
         return self._planner
 
-    def _plans_source(self) -> _CachedPlans:
+    def _plans_source(self) -> CachedPlans:
         self.planner()
         assert self._cache is not None
         return self._cache

@@ -39,7 +39,7 @@ from qreason.records import Pair
 from qreason.rules import rule_files
 from qreason.transitions import TransitionTable
 
-__all__ = ["Planner"]
+__all__ = ["Planner", "CachedPlans"]
 
 log = logging.getLogger(__name__)
 
@@ -372,3 +372,22 @@ def _normal(name: str) -> tuple[str, ...]:
                 tokens.append(token)
         out.append("..".join(tokens))
     return tuple(out)
+
+
+class CachedPlans:
+    """Remembers a planner's answers until its situation changes (the same query recurs every episode)."""
+
+    def __init__(self, planner: Planner) -> None:
+        self.planner = planner
+        self._answers: dict[tuple, list[Plan]] = {}
+
+    def plans(self, init: str, goal: str, depth: int, *, barred: Iterable[Pair] = ()) -> list[Plan]:
+        """:meth:`Planner.plans`, from memory when asked the same before."""
+        key = (init, goal, depth, tuple(sorted(barred)))
+        if key not in self._answers:
+            self._answers[key] = self.planner.plans(init, goal, depth, barred=barred)
+        return self._answers[key]
+
+    def clear(self) -> None:
+        """Forget every answer (the situation changed)."""
+        self._answers.clear()

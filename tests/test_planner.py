@@ -403,3 +403,24 @@ def test_discontinuous_update_is_rejected() -> None:
     rejected = planner.knowledge(GOAL).rejected
     assert (START, GOAL) in rejected and ("-180/pos", "-180/neg") in rejected  # leaps over a value
     assert planner.plans(START, GOAL, 1) == []
+
+
+def test_cached_plans_answer_from_memory_until_cleared(fig3_planner: Planner) -> None:
+    from qreason.planner import CachedPlans
+
+    calls = []
+
+    class Counting:
+        def plans(self, init, goal, depth, *, barred=()):
+            calls.append((init, goal, depth, tuple(barred)))
+            return fig3_planner.plans(init, goal, depth, barred=barred)
+
+    cache = CachedPlans(Counting())  # type: ignore[arg-type]
+    first = cache.plans(START, GOAL, 12)
+    assert first and cache.plans(START, GOAL, 12) is first and len(calls) == 1
+    step = first[0].steps[0]
+    cache.plans(START, GOAL, 12, barred=[(step.src, step.dst)])
+    assert len(calls) == 2
+    cache.clear()
+    cache.plans(START, GOAL, 12)
+    assert len(calls) == 3
