@@ -18,6 +18,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import importlib
+import math
 import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -55,7 +56,7 @@ class DescribedTask(Task):
     """A :class:`Task` built from a description, with the settings the description fixes.
 
     :param settings: ``{"learner": {...}, "execution": {...}}``: fields of
-        :class:`~qreason.learner.LearnerSettings` and :class:`~qreason.episode.ExecutionSettings`.
+        :class:`~qreason.records.LearnerSettings` and :class:`~qreason.records.ExecutionSettings`.
     :param source: the description file it was read from (``None``: built in Python).
     """
 
@@ -91,7 +92,7 @@ class DomainDescription:
     def make_plant(self, overrides: Mapping[str, Any] | None = None) -> Plant:
         """A fresh plant: a gymnasium environment through the adapter, or the factory's plant.
 
-        :param overrides: keyword arguments that replace the description's ``[plant] kwargs``.
+        :param overrides: keyword arguments that update the description's ``[plant] kwargs``.
         """
         kwargs = self.plant_kwargs(overrides)
         if "gymnasium" in self.plant:
@@ -109,9 +110,12 @@ class DomainDescription:
     def task(self, overrides: Mapping[str, Any] | None = None) -> DescribedTask:
         """The :class:`Task` the learner learns from.
 
-        :param overrides: plant keyword arguments that replace the description's (a changed
-            plant); the plant is built once to check them and to read what it ``describe()`` s.
-        :raises InputError: the plant refuses its keyword arguments.
+        :param overrides: plant keyword arguments that update the description's ``[plant] kwargs``
+            (a changed plant). When there are any keyword arguments at all, the plant is built once
+            to check them and to read what it ``describe()`` s; without any, the description's
+            numbers stand as written.
+        :raises InputError: the plant refuses its keyword arguments, fails to build, or describes
+            numbers the description cannot take.
         """
         render_ref = self.plant.get("render")
         render = resolve_ref(render_ref, "plant.render") if render_ref else None
@@ -121,10 +125,20 @@ class DomainDescription:
             where = "--plant" if overrides else "plant.kwargs"
             try:
                 probe = self.make_plant(overrides)
+            except InputError as exc:  # already one line (an unknown gymnasium id, a bad factory reference)
+                raise InputError(f"{where}: {exc}") from exc
             except (TypeError, ValueError) as exc:
                 raise InputError(f"{where}: the {self.domain_name} plant refuses {_show(kwargs)} ({exc}); "
                                  "give FIELD=VALUE pairs it takes") from exc
-            domain, fields = _described(probe, domain, fields, where)
+            except Exception as exc:  # a user's factory: whatever it raises is reported in one line
+                raise InputError(f"{where}: building the {self.domain_name} plant with {_show(kwargs)} failed: "
+                                 f"{type(exc).__name__}: {exc}") from exc
+            try:
+                domain, fields = _described(probe, domain, fields, where)
+            finally:
+                close = getattr(probe, "close", None)
+                if callable(close):
+                    close()
             if render is not None and "factory" in self.plant:
                 render = functools.partial(render, **kwargs)
         return DescribedTask(
@@ -147,22 +161,63 @@ def _described(plant: Any, domain: Domain, fields: dict[str, Any], where: str) -
     describe = getattr(plant, "describe", None)
     if not callable(describe):
         return domain, fields
-    spec = describe()
+    bad = f"{where}: the plant's describe() "
+    try:
+        spec = describe()
+    except Exception as exc:  # a user's plant: whatever it raises is reported in one line
+        raise InputError(f"{bad}failed: {type(exc).__name__}: {exc}") from exc
     if not isinstance(spec, Mapping):
-        raise InputError(f"{where}: the plant's describe() must return a table, got {spec!r}")
-    limits = dict(spec.get("controls", {}))
-    unknown = sorted(set(limits) - {c.name for c in domain.controls})
-    caps = dict(spec.get("speed_limits", {}))
-    unknown += sorted(set(caps) - set(domain.names))
+        raise InputError(f"{bad}must return a table, got {spec!r}")
+    known = ("dt_s", "episode_steps", "controls", "speed_limits", "terminated_step_reward")
+    unknown_keys = sorted(set(spec) - set(known))
+    if unknown_keys:
+        raise InputError(f"{bad}gives {unknown_keys[0]!r}; it may give {', '.join(known)}")
+    limits = spec.get("controls", {})
+    caps = spec.get("speed_limits", {})
+    if not isinstance(limits, Mapping) or not isinstance(caps, Mapping):
+        raise InputError(f"{bad}controls and speed_limits must be tables, got {limits!r} and {caps!r}")
+    velocities = set(domain.velocities())
+    unknown = sorted(set(limits) - {c.name for c in domain.controls}) + sorted(set(caps) - velocities)
     if unknown:
-        raise InputError(f"{where}: the plant describes {unknown[0]!r}, which the description does not name")
-    controls = tuple(dataclasses.replace(c, low=float(limits[c.name][0]), high=float(limits[c.name][1]))
-                     if c.name in limits else c for c in domain.controls)
-    domain = dataclasses.replace(domain, controls=controls, dt_s=float(spec.get("dt_s", domain.dt_s)))
-    fields = {**fields, "speed_limits": {**dict(fields["speed_limits"]), **{k: float(v) for k, v in caps.items()}}}
+        raise InputError(f"{bad}describes {unknown[0]!r}, which the description names as no control or velocity")
+    controls = []
+    for c in domain.controls:
+        if c.name not in limits:
+            controls.append(c)
+            continue
+        pair, named = limits[c.name], f"{bad}controls.{c.name}"
+        low, high = (_positive(v, named, signed=True) for v in _pair(pair, named))
+        if not low <= c.neutral <= high or not low < high:
+            raise InputError(f"{bad}controls.{c.name}: need low < high around the neutral {c.neutral:g}, "
+                             f"got {list(pair)!r}")
+        controls.append(dataclasses.replace(c, low=low, high=high))
+    dt_s = _positive(spec.get("dt_s", domain.dt_s), f"{bad}dt_s")
+    domain = dataclasses.replace(domain, controls=tuple(controls), dt_s=dt_s)
+    speed = {k: _positive(v, f"{bad}speed_limits.{k}") for k, v in caps.items()}
+    fields = {**fields, "speed_limits": {**dict(fields["speed_limits"]), **speed}}
+    if "terminated_step_reward" in spec:
+        fields["terminated_step_reward"] = _positive(spec["terminated_step_reward"], f"{bad}terminated_step_reward",
+                                                     signed=True)
     if "episode_steps" in spec:
-        fields["episode_steps"] = int(spec["episode_steps"])
+        steps = spec["episode_steps"]
+        if isinstance(steps, bool) or not isinstance(steps, int | float) or steps != int(steps) or steps < 2:
+            raise InputError(f"{bad}episode_steps must be a whole number >= 2, got {steps!r}")
+        fields["episode_steps"] = int(steps)
     return domain, fields
+
+
+def _pair(value: Any, where: str) -> tuple[Any, Any]:
+    if not isinstance(value, list | tuple) or len(value) != 2:
+        raise InputError(f"{where}: expected (low, high), got {value!r}")
+    return value[0], value[1]
+
+
+def _positive(value: Any, where: str, signed: bool = False) -> float:
+    """``value`` as a finite float (> 0 unless ``signed``), or a one-line error naming ``where``."""
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value) or (
+            not signed and value <= 0):
+        raise InputError(f"{where}: expected a {'finite' if signed else 'positive'} number, got {value!r}")
+    return float(value)
 
 
 def no_plant() -> Plant:

@@ -59,6 +59,10 @@ Schema (numbers may be written as constant expressions: ``"-pi"``, ``"radians(2)
     last_s = 2.5                   # every listed variable stays within its tolerance of the goal
                                    # (default: the last third of the episode)
     tolerance = { theta = "radians(10)" }
+    terminated = "failure"         # optional: an episode the plant ends early (gymnasium's
+                                   # `terminated`) is a failure (a fail state) or a "success"
+    terminated_step_reward = -13.8 # optional: each step left after such an end scores this
+                                   # (default: the episode reward is the mean over the steps run)
 
     [learner]                      # optional: LearnerSettings fields this domain fixes
     discover_landmarks = false
@@ -96,6 +100,7 @@ from qreason.domain import ControlVariable, Domain, Variable
 from qreason.errors import InputError
 from qreason.expression import Expression, number
 from qreason.records import ExecutionSettings, LearnerSettings
+from qreason.task import TERMINATIONS
 
 _TOPOLOGIES = ("circular", "bounded", "unbounded")
 
@@ -225,7 +230,12 @@ def parse_description(data: Mapping[str, Any], source: str | None = None) -> Dom
         raise InputError("goal.values: name at least one variable's goal value")
     hold_exit = _values(goal_t.get("hold_exit", {}), "goal.hold_exit", variables, positive=True)
     success = _table(data, "success", "", required=True)
-    _check_keys(success, ("last_s", "tolerance"), "success.")
+    _check_keys(success, ("last_s", "tolerance", "terminated", "terminated_step_reward"), "success.")
+    termination = success.get("terminated", "failure")
+    if termination not in TERMINATIONS:
+        raise InputError(f"success.terminated: expected one of {', '.join(TERMINATIONS)}, got {termination!r}")
+    step_reward = (number(success["terminated_step_reward"], "success.terminated_step_reward")
+                   if "terminated_step_reward" in success else None)
     last_s = number(success.get("last_s", dt_s * steps / 3), "success.last_s")
     success_steps = int(round(last_s / dt_s))
     if not 1 <= success_steps <= steps:
@@ -249,6 +259,7 @@ def parse_description(data: Mapping[str, Any], source: str | None = None) -> Dom
         "speed_limits": {p[0].name: p[3] for p in parsed if p[3] is not None}, "episode_steps": steps,
         "experiment_hold_s": hold_s, "hold_exit": hold_exit, "success_steps": success_steps,
         "success_tolerance": tolerance, "measure_wrapped": tuple(p[0].name for p in parsed if p[4] == "circular"),
+        "termination": termination, "terminated_step_reward": step_reward,
     }
     summary = data.get("description", "")
     if not isinstance(summary, str):

@@ -32,7 +32,7 @@ from qreason.records import EpisodeTrace, ExecutionSettings, Pair, PlanRecord
 from qreason.samples import wrap
 from qreason.statespace import QualitativeState, StateSpace
 from qreason.targets import creeping_transitions, goal_hold, step_goal
-from qreason.task import Plant, Task
+from qreason.task import Plant, Task, terminated
 
 __all__ = ["PlanSource", "PlannedEpisode", "run_planned_episode", "choose_by"]
 
@@ -229,6 +229,11 @@ class PlannedEpisode:
             nxt, reward = self.plant.step(u)
             nxt = np.asarray(nxt, dtype=float)
             trace.controls[t], trace.rewards[t], trace.observations[t + 1] = u, reward, nxt
+            if terminated(self.plant):  # the plant ended the episode: nothing after it is observed
+                if self.record is not None and self.plan is not None:
+                    self.record.outcome, self.record.reached = "terminated", self.idx
+                trace.end_at(t + 1)
+                return trace
             there = space.locate(nxt)
             if there.name != current:
                 for state in self._passed(obs, nxt, here, there):

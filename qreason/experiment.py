@@ -21,8 +21,8 @@ import numpy as np
 from qreason.errors import InputError
 from qreason.executor import Chain
 from qreason.records import EpisodeTrace
-from qreason.samples import Samples, random_schedule, samples_from_positions
-from qreason.task import Plant, Task
+from qreason.samples import Samples, below_speed_limit, random_schedule, samples_from_positions
+from qreason.task import Plant, Task, terminated
 
 __all__ = ["random_episode", "episode_samples", "chains_of", "experiment"]
 
@@ -37,8 +37,8 @@ def random_episode(task: Task, plant: Plant, rng: np.random.Generator, previous:
     :param previous: the first control values of the previous experiment (``None``: none).
     :param alternate: mirror a control's schedule about its neutral value when it would start on
         the same side as ``previous``.
-    :returns: the trace (kind ``experiment``) and the segment id of every step (one id per held
-        value, counted from 0).
+    :returns: the trace (kind ``experiment``; it stops where the plant terminates the episode) and
+        the segment id of every step (one id per held value, counted from 0).
     """
     domain = task.domain
     steps = task.episode_steps
@@ -60,6 +60,10 @@ def random_episode(task: Task, plant: Plant, rng: np.random.Generator, previous:
     for t in range(steps):
         nxt, rewards[t] = plant.step(controls[t])
         obs.append(np.asarray(nxt, dtype=float))
+        if terminated(plant):  # nothing after the plant's end is a sample of it
+            trace = EpisodeTrace(controls, np.array(obs), rewards, kind="experiment")
+            trace.end_at(t + 1)
+            return trace, segments[: t + 1]
     return EpisodeTrace(controls, np.array(obs), rewards, kind="experiment"), segments
 
 
@@ -82,6 +86,9 @@ def episode_samples(task: Task, trace: EpisodeTrace, episode: int, chains: Seque
                     drop_switch_samples: bool = False, segments: np.ndarray | None = None) -> Samples:
     """Induction samples of one episode: per chain, control, position, velocity, acceleration.
 
+    Every chain's columns come from the same steps: a sample is dropped when any chain's speed
+    touches its limit (:func:`~qreason.samples.below_speed_limit`), so the columns stay aligned.
+
     :param task: the task (names, step time, speed limits).
     :param trace: the episode.
     :param episode: its number (the ``episode`` column).
@@ -92,19 +99,25 @@ def episode_samples(task: Task, trace: EpisodeTrace, episode: int, chains: Seque
     """
     domain = task.domain
     names = domain.names
+    if len(trace.observations) < 3:  # an episode ended after one step: no acceleration to difference
+        empty = [c.name for c in domain.controls]
+        empty += [n for ch in chains for n in (ch.position, ch.velocity, ch.acceleration)]
+        empty += ["step"] + (["segment"] if segments is not None else []) + ["episode"]
+        return Samples({n: np.empty(0) for n in dict.fromkeys(empty)})
     columns: dict[str, np.ndarray] = {}
+    keep = np.ones(max(len(trace.observations) - 2, 0), dtype=bool)
     for chain in chains:
+        positions = trace.observations[:, names.index(chain.position)]
+        keep &= below_speed_limit(positions, domain.dt_s, chain.period, task.speed_limits.get(chain.velocity))
         for j, control in enumerate(domain.controls):
-            part = samples_from_positions(
-                trace.observations[:, names.index(chain.position)], trace.controls[:, j], domain.dt_s,
-                chain.period, task.speed_limits.get(chain.velocity), segments=segments,
-                action_name=control.name, position_name=chain.position,
-            )
+            part = samples_from_positions(positions, trace.controls[:, j], domain.dt_s, chain.period,
+                                          segments=segments, action_name=control.name, position_name=chain.position,
+                                          velocity_name=chain.velocity, acceleration_name=chain.acceleration)
             columns.update(part.columns)
     if drop_switch_samples:
         k = columns["step"].astype(int)
-        same = np.all(trace.controls[k - 1] == trace.controls[k], axis=1)
-        columns = {n: c[same] for n, c in columns.items()}
+        keep &= np.all(trace.controls[k - 1] == trace.controls[k], axis=1)
+    columns = {n: c[keep] for n, c in columns.items()}
     columns["episode"] = np.full(len(next(iter(columns.values()))), float(episode))
     return Samples(columns)
 

@@ -171,3 +171,13 @@ class ObservedPlant:
         """Step the plant; return the mapped observation and its reward."""
         obs, reward = self.plant.step(controls)
         return observe_all(self.observe, obs), reward
+
+    @property
+    def terminated(self) -> bool:
+        """Whether the wrapped plant ended its episode (:func:`qreason.task.terminated`)."""
+        return bool(getattr(self.plant, "terminated", False))
+
+    def describe(self) -> Any:
+        """What the wrapped plant ``describe()`` s (``{}`` when it describes nothing)."""
+        describe = getattr(self.plant, "describe", None)
+        return describe() if callable(describe) else {}

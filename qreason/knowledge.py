@@ -1,10 +1,10 @@
 """What a run can start from besides its task: the qualitative knowledge carried over from another run.
 
-:class:`Knowledge` is the record :meth:`qreason.learner.Learner.from_knowledge` takes; the
+:class:`StartingKnowledge` is the record :meth:`qreason.learner.Learner.from_knowledge` takes; the
 transfer (:mod:`qreason.transfer`) fills it from a finished run. It is plain data: nothing here
 computes.
 
->>> Knowledge(model=None).experimentation
+>>> StartingKnowledge(model=None).experimentation
 0
 """
 
@@ -18,11 +18,11 @@ from qreason.model import QualitativeModel
 from qreason.records import EpisodeTrace, Pair
 from qreason.switching import SwitchingLandmark
 
-__all__ = ["Knowledge"]
+__all__ = ["StartingKnowledge"]
 
 
 @dataclass
-class Knowledge:
+class StartingKnowledge:
     """Qualitative knowledge a run starts from.
 
     :param model: the qualitative model (regions and constraints).

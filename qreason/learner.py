@@ -1,6 +1,6 @@
 """The learning loop: experiment, induce, abstract, plan, execute, feed back, every episode.
 
->>> # from qreason.registry import get_task
+>>> # from qreason.domains import get_task
 >>> # learner = Learner(get_task("cartpole"), LearnerSettings(seed=0))
 >>> # for _ in range(10): print(learner.run_episode())
 
@@ -30,7 +30,7 @@ from qreason.episode import PlannedEpisode
 from qreason.errors import InputError
 from qreason.executor import Chain, ControlTranslation, Executor
 from qreason.experiment import chains_of, episode_samples, random_episode
-from qreason.knowledge import Knowledge
+from qreason.knowledge import StartingKnowledge
 from qreason.memory import PlanMemory
 from qreason.model import QualitativeModel, model_changes
 from qreason.planner import CachedPlans, Planner
@@ -86,7 +86,7 @@ class Learner:
         self._cached_pairs: set[Pair] = set()
 
     @classmethod
-    def from_knowledge(cls, task: Task, settings: LearnerSettings, knowledge: Knowledge) -> Learner:
+    def from_knowledge(cls, task: Task, settings: LearnerSettings, knowledge: StartingKnowledge) -> Learner:
         """A learner for ``task`` that starts from carried-over ``knowledge`` instead of from nothing.
 
         The model, the circular variables, the failure counts, the switching landmarks and the plan
@@ -95,7 +95,7 @@ class Learner:
 
         :param task: the task to learn now.
         :param settings: the run's settings.
-        :param knowledge: what is carried over (:class:`~qreason.knowledge.Knowledge`).
+        :param knowledge: what is carried over (:class:`~qreason.knowledge.StartingKnowledge`).
         """
         learner = cls(task, settings)
         learner.model = knowledge.model
@@ -131,7 +131,14 @@ class Learner:
 
     @classmethod
     def from_state(cls, task: Task, state: dict[str, Any]) -> Learner:
-        """A learner continuing from :meth:`state` on ``task``."""
+        """A learner continuing from :meth:`state` on ``task``.
+
+        :raises InputError: the state was written by a qreason from before the plan memory
+            (:mod:`qreason.memory`); it cannot be continued faithfully.
+        """
+        if "memory" not in state or not isinstance(state.get("settings"), LearnerSettings):
+            raise InputError("the checkpoint was written by an older qreason (before its plan memory); "
+                             "start a new run, or train it again with this version")
         learner = cls(task, state["settings"])
         learner.__dict__.update(state)
         return learner
@@ -182,11 +189,13 @@ class Learner:
         summary = EpisodeSummary(
             episode=self.episode,
             kind=trace.kind,
-            reward=float(np.mean(trace.rewards)),
-            balanced=bool(self.task.success(trace.observations)),
+            reward=self.task.episode_reward(trace.rewards, trace.terminated),
+            balanced=bool(self.task.success(trace.observations, trace.terminated)),
             plans=[asdict(p) for p in trace.plans],
             failures=list(trace.failures),
             wall_time_s=time.perf_counter() - start,
+            terminated=trace.terminated,
+            steps=len(trace.rewards),
         )
         self.summaries.append(summary)
         return summary
@@ -261,7 +270,9 @@ class Learner:
             done = int(self.samples["episode"].max()) + 1 if self.samples is not None else 0
             if done < len(self.traces):
                 more = self._samples_of(self.traces[done:], done)
-                if self.model_check is None:
+                if not len(more):  # episodes the plant ended at once: nothing new to label
+                    pass
+                elif self.model_check is None:
                     self.induction = self.induction.extend(more, self.rng, agreement=self.settings.refit_agreement)
                 else:  # a transferred model: checked against all of the new plant's labels so far
                     self.induction = self.induction.extend(more, self.rng, agreement=0.0)

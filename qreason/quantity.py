@@ -28,7 +28,7 @@ import numpy as np
 
 from qreason.errors import InputError
 
-__all__ = ["QValue", "QuantitySpace", "display_scale", "SAME"]
+__all__ = ["QValue", "QuantitySpace", "display_scale", "dedupe", "SAME"]
 
 SAME = 1e-9  # landmarks closer than this (internal units) are one landmark
 
@@ -274,6 +274,7 @@ class QuantitySpace:
 
 
 def dedupe(marks: Iterable[float]) -> list[float]:
+    """``marks`` sorted, with any two closer than :data:`SAME` kept as one."""
     out: list[float] = []
     for m in sorted(marks):
         if not out or m - out[-1] >= SAME:

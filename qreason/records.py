@@ -148,7 +148,8 @@ class PlanRecord:
 
     :param step: the control step at which it was chosen.
     :param plan: the plan's states, actions and assumed marks.
-    :param outcome: ``goal``, ``failed``, ``stuck`` or ``episode_end``.
+    :param outcome: ``goal``, ``failed``, ``stuck``, ``episode_end`` or ``terminated`` (the plant
+        ended the episode).
     :param failed: the transition that failed, if any.
     :param reached: how many of its steps were carried out.
     :param candidates: how many plans it was chosen from (0: a remembered plan, not a search).
@@ -176,6 +177,8 @@ class EpisodeTrace:
     :param plans: the plans chosen, in order.
     :param failures: the transitions that failed, in order.
     :param kind: ``planned`` or ``experiment``.
+    :param terminated: the plant ended the episode after ``T`` steps, fewer than the task's
+        ``episode_steps`` or as many (the arrays hold only the steps run).
     """
 
     controls: np.ndarray
@@ -184,6 +187,13 @@ class EpisodeTrace:
     plans: list[PlanRecord] = field(default_factory=list)
     failures: list[Pair] = field(default_factory=list)
     kind: str = "planned"
+    terminated: bool = False
+
+    def end_at(self, steps: int) -> None:
+        """The plant terminated the episode after ``steps`` steps: keep only those."""
+        self.controls, self.rewards = self.controls[:steps], self.rewards[:steps]
+        self.observations = self.observations[: steps + 1]
+        self.terminated = True
 
 
 @dataclass
@@ -197,6 +207,8 @@ class EpisodeSummary:
     :param plans: the plans chosen and how each ended.
     :param failures: the failed transitions.
     :param wall_time_s: the episode's wall time, refinement included.
+    :param terminated: the plant ended the episode early (see :attr:`EpisodeTrace.terminated`).
+    :param steps: the control steps run.
     """
 
     episode: int
@@ -206,3 +218,5 @@ class EpisodeSummary:
     plans: list[dict] = field(default_factory=list)
     failures: list[Pair] = field(default_factory=list)
     wall_time_s: float = 0.0
+    terminated: bool = False
+    steps: int = 0

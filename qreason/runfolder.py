@@ -10,7 +10,9 @@ At the end (and at every checkpoint, cheaply) the folder holds:
 * ``transitions.lp``: every fact of the final situation, replayable with ``qreason plan --facts``;
 * ``plans.jsonl``: one line per plan chosen, with its episode and how it ended;
 * ``trajectories.npz``: per episode the controls ``(E, T, m)`` applied and the observations
-  ``(E, T + 1, k)``, so any result can be re-checked by replaying the controls;
+  ``(E, T + 1, k)``, so any result can be re-checked by replaying the controls; ``steps`` and
+  ``terminated`` per episode (an episode the plant ended early is padded with NaN after its
+  ``steps``);
 * ``transfer.json`` (a run started with ``--init-from``): what the transfer kept and changed,
   see :func:`qreason.transfer.transfer_report`;
 * ``learning_curve.png`` and ``episode_last.png`` (a strip of the final episode, when the task
@@ -73,6 +75,7 @@ def summary_of(learner: Learner, wall_time_s: float, meta: dict[str, Any]) -> di
         "episode_rewards": rewards,
         "balanced": balanced,
         "kinds": [s.kind for s in learner.summaries],
+        "terminated": [s.terminated for s in learner.summaries],
         "experimentation_episodes": learner.experiment_episodes,
         "first_balanced_episode": first,
         "wall_time_s": wall_time_s,
@@ -112,11 +115,14 @@ def write_run(learner: Learner, out: str | os.PathLike[str], wall_time_s: float,
         for p in s.plans:
             lines.append(json.dumps({"episode": s.episode, **p}, sort_keys=True))
     atomic_write_text(folder / "plans.jsonl", "\n".join(lines) + ("\n" if lines else ""))
+    steps = learner.task.episode_steps
     atomic_save_npz(
         folder / "trajectories.npz",
-        controls=np.stack([t.controls for t in learner.traces]),
-        observations=np.stack([t.observations for t in learner.traces]),
-        rewards=np.stack([t.rewards for t in learner.traces]),
+        controls=np.stack([_padded(t.controls, steps) for t in learner.traces]),
+        observations=np.stack([_padded(t.observations, steps + 1) for t in learner.traces]),
+        rewards=np.stack([_padded(t.rewards, steps) for t in learner.traces]),
+        steps=np.array([len(t.rewards) for t in learner.traces]),
+        terminated=np.array([t.terminated for t in learner.traces]),
         variables=np.array(learner.task.domain.names),
         control_names=np.array([c.name for c in learner.task.domain.controls]),
     )
@@ -127,6 +133,14 @@ def write_run(learner: Learner, out: str | os.PathLike[str], wall_time_s: float,
     if figures:
         _figures(learner, folder)
     return summary
+
+
+def _padded(values: np.ndarray, length: int) -> np.ndarray:
+    """``values`` (rows in time) padded with NaN rows to ``length`` (an episode the plant ended early)."""
+    if len(values) >= length:
+        return values
+    pad = np.full((length - len(values), *values.shape[1:]), np.nan)
+    return np.concatenate([values, pad])
 
 
 def _figures(learner: Learner, folder: Path) -> None:

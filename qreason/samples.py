@@ -43,6 +43,7 @@ __all__ = [
     "Samples",
     "random_schedule",
     "samples_from_positions",
+    "below_speed_limit",
     "wrap",
 ]
 
@@ -267,6 +268,8 @@ def samples_from_positions(
     segments: np.ndarray | None = None,
     action_name: str = "u",
     position_name: str = "q",
+    velocity_name: str | None = None,
+    acceleration_name: str | None = None,
 ) -> Samples:
     """Samples ``(action, q, q_dot, q_ddot)`` of one episode from its observed positions.
 
@@ -278,6 +281,8 @@ def samples_from_positions(
     :param segments: the segment id of each force (kept as a ``segment`` column).
     :param action_name: name of the action column.
     :param position_name: name of the position column.
+    :param velocity_name: name of the velocity column (default: the position's name + ``_dot``).
+    :param acceleration_name: name of the acceleration column (default: the position's + ``_ddot``).
     :returns: up to ``T - 1`` samples, with a ``step`` column (the index ``k``) besides the four,
         and a ``segment`` column when segments are given.
     """
@@ -294,13 +299,35 @@ def samples_from_positions(
     columns = {
         action_name: 0.5 * (f[k - 1] + f[k]),
         position_name: q[k],
-        f"{position_name}_dot": 0.5 * (v[k - 1] + v[k]),
-        f"{position_name}_ddot": a,
+        velocity_name or f"{position_name}_dot": 0.5 * (v[k - 1] + v[k]),
+        acceleration_name or f"{position_name}_ddot": a,
         "step": k.astype(float),
     }
     if segments is not None:
         columns["segment"] = np.asarray(segments, dtype=float)[k]
-    keep = np.ones(k.size, dtype=bool)
-    if speed_limit is not None:
-        keep = np.maximum(np.abs(v[k - 1]), np.abs(v[k])) < CLIP_FRACTION * speed_limit
+    keep = below_speed_limit(q, dt_s, period, speed_limit)
     return Samples({n: c[keep] for n, c in columns.items()})
+
+
+def below_speed_limit(positions: np.ndarray, dt_s: float, period: float | None = None,
+                      speed_limit: float | None = None) -> np.ndarray:
+    """Which of the ``T - 1`` samples of :func:`samples_from_positions` keep clear of the speed limit.
+
+    A sample ``k`` (``1..T-1``) is dropped when either speed it is differenced from, ``v_k`` or
+    ``v_{k+1}``, reaches :data:`CLIP_FRACTION` of ``speed_limit`` (the saturation fakes the
+    acceleration). Several chains of one episode share their samples' steps, so a sample is kept
+    only where every chain keeps it.
+
+    :param positions: ``q_0 .. q_T``.
+    :param dt_s: the control period.
+    :param period: the period of a circular position, ``None`` if linear.
+    :param speed_limit: the speed the plant saturates at (``None``: keep every sample).
+    """
+    q = np.asarray(positions, dtype=float)
+    if speed_limit is None:
+        return np.ones(max(q.size - 2, 0), dtype=bool)
+    dq = np.diff(q)
+    if period is not None:
+        dq = wrap(dq, period)
+    v = np.abs(dq / dt_s)
+    return np.maximum(v[:-1], v[1:]) < CLIP_FRACTION * speed_limit

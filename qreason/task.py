@@ -19,11 +19,25 @@ from qreason.domain import Domain
 from qreason.errors import InputError
 from qreason.samples import wrap
 
-__all__ = ["Plant", "Task"]
+__all__ = ["Plant", "Task", "terminated", "TERMINATIONS"]
+
+#: What a terminated episode is: a ``failure`` (a fail state) or a ``success`` (the goal reached).
+TERMINATIONS = ("failure", "success")
+
+
+def terminated(plant: object) -> bool:
+    """Whether the plant's episode has ended (its ``terminated`` attribute; a plant without one never ends)."""
+    return bool(getattr(plant, "terminated", False))
 
 
 class Plant(Protocol):
-    """What the learner steps: observations are the domain's variables, in the domain's order."""
+    """What the learner steps: observations are the domain's variables, in the domain's order.
+
+    A plant whose episode can end early (a fail state, a goal that ends the episode: gymnasium's
+    ``terminated``) has a ``terminated`` attribute that turns true after the step that ends it;
+    the learner then stops the episode there (:func:`terminated`). Truncation is the learner's:
+    it stops after the task's ``episode_steps``.
+    """
 
     def reset(self, rng: np.random.Generator) -> np.ndarray:
         """Start an episode; return the first observation (one value per domain variable)."""
@@ -56,6 +70,11 @@ class Task:
     :param measure_wrapped: variables whose distance to the goal the success criterion takes the
         short way round their range (an angle); the learner itself discovers circularity.
     :param render: draws an observation as an RGB image (for the run folder's episode strip).
+    :param termination: what an episode that the plant terminates counts as: ``failure`` or
+        ``success``.
+    :param terminated_step_reward: the reward each step left after a termination scores, so that
+        an episode ended early is measured over the task's full length (``None``: the mean over
+        the steps run). Performance only, like every reward.
     """
 
     name: str
@@ -71,6 +90,8 @@ class Task:
     success_tolerance: Mapping[str, float] = field(default_factory=dict)
     measure_wrapped: tuple[str, ...] = ()
     render: Callable[[np.ndarray], np.ndarray] | None = None
+    termination: str = "failure"
+    terminated_step_reward: float | None = None
 
     def __post_init__(self) -> None:
         names = set(self.domain.names)
@@ -85,6 +106,8 @@ class Task:
                 raise InputError(f"task {self.name}: dependent {dep} is no variable's derivative")
         if self.episode_steps < 2:
             raise InputError(f"task {self.name}: episode_steps must be >= 2")
+        if self.termination not in TERMINATIONS:
+            raise InputError(f"task {self.name}: termination must be one of {TERMINATIONS}, got {self.termination!r}")
 
     def velocity_of(self, dependent: str) -> str:
         """The observed velocity whose derivative ``dependent`` is."""
@@ -94,8 +117,24 @@ class Task:
         """The observed position whose derivative ``velocity`` is."""
         return next(x for x, y in self.domain.derivatives if y == velocity)
 
-    def success(self, observations: np.ndarray) -> bool:
-        """Whether an episode's observations ``(T + 1, k)`` meet the success criterion."""
+    def episode_reward(self, rewards: np.ndarray, ended: bool = False) -> float:
+        """The episode reward: the mean step reward, over ``episode_steps`` when the episode ``ended``
+        early and :attr:`terminated_step_reward` scores the steps left."""
+        rewards = np.asarray(rewards, dtype=float)
+        if ended and self.terminated_step_reward is not None and len(rewards) < self.episode_steps:
+            left = self.episode_steps - len(rewards)
+            return float((rewards.sum() + left * self.terminated_step_reward) / self.episode_steps)
+        return float(np.mean(rewards))
+
+    def success(self, observations: np.ndarray, ended: bool = False) -> bool:
+        """Whether an episode's observations ``(T + 1, k)`` meet the success criterion.
+
+        :param observations: the episode's observed states.
+        :param ended: the plant terminated the episode; it then succeeded exactly when
+            :attr:`termination` is ``success``.
+        """
+        if ended:
+            return self.termination == "success"
         tail = observations[-self.success_steps :]
         for j, name in enumerate(self.domain.names):
             tol = self.success_tolerance.get(name)

@@ -40,7 +40,7 @@ from typing import Any
 
 from qreason.domains import get_task
 from qreason.errors import InputError
-from qreason.knowledge import Knowledge
+from qreason.knowledge import StartingKnowledge
 from qreason.learner import Learner
 from qreason.model import QualitativeModel, model_changes
 from qreason.records import LearnerSettings
@@ -157,7 +157,7 @@ def transfer_learner(
         "values_per_variable": [len(source.space.space(v).values()) for v in source.space.names],
         "landmarks": [{"variable": sw.variable, "value": sw.value, "u": sw.tuner.value} for sw in source.switches],
     }
-    knowledge = Knowledge(
+    knowledge = StartingKnowledge(
         model=source.model,
         circular=source.circular,
         evidence=list(source.prior_traces) + list(source.traces),

@@ -92,6 +92,9 @@ class CartPoleParams:
         before the clip (applied by the environments, :meth:`CartPole.noisy_force`; 0: none).
     :param start_offset_rad: each episode starts at ``initial_theta_rad`` plus a uniform offset in
         ``[-start_offset_rad, start_offset_rad]`` (applied by the environments; 0: none).
+    :param track_half_length_m: the cart runs on a track from ``-track_half_length_m`` to
+        ``+track_half_length_m``; leaving it is a fail state that ends the episode (applied by the
+        environments; ``None``: an unbounded track, the paper's plant).
     """
 
     cart_mass_kg: float = 10.0
@@ -107,6 +110,7 @@ class CartPoleParams:
     initial_theta_rad: float = -math.pi
     force_noise_n: float = 0.0
     start_offset_rad: float = 0.0
+    track_half_length_m: float | None = None
 
     def __post_init__(self) -> None:
         positive = {
@@ -131,10 +135,28 @@ class CartPoleParams:
             )
         if not math.isfinite(self.initial_theta_rad):
             raise ValueError("CartPoleParams.initial_theta_rad must be finite")
+        track = self.track_half_length_m
+        if track is not None and not (isinstance(track, int | float) and math.isfinite(track) and track > 0):
+            raise ValueError(f"CartPoleParams.track_half_length_m must be a positive finite number or None, "
+                             f"got {track!r}")
         for name in ("force_noise_n", "start_offset_rad"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"CartPoleParams.{name} must be a finite number >= 0, got {value!r}")
+
+    @property
+    def worst_step_reward(self) -> float:
+        """The lowest step reward a state can have: the pole hanging down at the speed cap.
+
+        Each step an episode loses by leaving the track scores this (``-(pi^2 + 0.1 cap^2)``,
+        -13.82 at the paper's 2 pi rad/s), so a run that leaves early never looks better than one
+        that stays.
+        """
+        return -(math.pi**2 + 0.1 * self.max_speed_rad_s**2)
+
+    def off_track(self, x_m: float) -> bool:
+        """Whether a cart position lies beyond the track's end (never on an unbounded track)."""
+        return self.track_half_length_m is not None and abs(x_m) > self.track_half_length_m
 
     @property
     def half_length_m(self) -> float:

@@ -26,10 +26,13 @@ offset of up to ``params.start_offset_rad`` (seeded by ``reset(seed=...)``). ``r
 to every force before the clip (the applied force is in ``info["force_n"]``).
 
 ## Episode End
-Truncation after 300 steps (6 s); the episode never terminates (no fail state).
+Truncation after 300 steps (6 s). On a track (``params.track_half_length_m``) the step that takes
+the cart beyond an end terminates the episode (a fail state); on the paper's unbounded track it
+never terminates.
 
 ## Arguments
-``params``: a :class:`sim.cartpole.CartPoleParams`; ``render_mode``: ``None`` or ``"rgb_array"``.
+``params``: a :class:`sim.cartpole.CartPoleParams`; ``render_mode``: ``None`` or ``"rgb_array"``;
+``full_state``: observe ``(theta, theta_dot, x, x_dot)`` instead of ``(theta, theta_dot)``.
 """
 
 from __future__ import annotations
@@ -87,22 +90,30 @@ class CartPoleSwingUpEnv(gym.Env[np.ndarray, np.ndarray]):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
 
-    def __init__(self, params: CartPoleParams | None = None, render_mode: str | None = None) -> None:
+    def __init__(self, params: CartPoleParams | None = None, render_mode: str | None = None,
+                 full_state: bool = False) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         self.params = params if params is not None else CartPoleParams()
         self.render_mode = render_mode
+        self.full_state = bool(full_state)
         self.pole = CartPole(self.params)
         limit = np.float32(self.params.force_limit_n)
         self.action_space = spaces.Box(-limit, limit, shape=(1,), dtype=np.float32)
         cap = self.params.max_speed_rad_s
-        self.observation_space = spaces.Box(
-            low=np.array([-math.pi, -cap]), high=np.array([math.pi, cap]), dtype=np.float64
-        )
+        low, high = [-math.pi, -cap], [math.pi, cap]
+        if self.full_state:
+            track = self.params.track_half_length_m
+            x_max = math.inf if track is None else track
+            low, high = [*low, -x_max, -math.inf], [*high, x_max, math.inf]
+        self.observation_space = spaces.Box(low=np.array(low), high=np.array(high), dtype=np.float64)
         self._last_force_n = 0.0
 
     def _obs(self) -> np.ndarray:
-        return np.array([self.pole.state[2], self.pole.state[3]], dtype=np.float64)
+        s = self.pole.state
+        if self.full_state:
+            return np.array([s[2], s[3], s[0], s[1]], dtype=np.float64)
+        return np.array([s[2], s[3]], dtype=np.float64)
 
     def _info(self) -> dict[str, Any]:
         return {"state": self.pole.state.copy(), "force_n": self._last_force_n, "step": self.pole.steps}
@@ -127,8 +138,9 @@ class CartPoleSwingUpEnv(gym.Env[np.ndarray, np.ndarray]):
             raise ValueError(f"action must have shape (1,) (the force in N), got shape {arr.shape}")
         self._last_force_n = self.pole.clip_force(self.pole.noisy_force(arr, self.np_random))
         _, _, r = self.pole.step(self._last_force_n)
-        truncated = self.pole.steps >= self.params.episode_steps
-        return self._obs(), float(r), False, truncated, self._info()
+        terminated = self.params.off_track(float(self.pole.state[0]))
+        truncated = self.pole.steps >= self.params.episode_steps and not terminated
+        return self._obs(), float(r), terminated, truncated, self._info()
 
     def render(self) -> np.ndarray | None:
         """An RGB frame of the current state when ``render_mode="rgb_array"``, else ``None``."""

@@ -28,6 +28,7 @@ from sim.env import render_frame
 __all__ = ["CartPolePlant", "params_from", "render_cartpole", "render_pendulum"]
 
 _TYPES = {f.name: f.type for f in dataclasses.fields(CartPoleParams)}
+_OPTIONAL_FLOAT = "float | None"
 
 
 def params_from(**fields: Any) -> CartPoleParams:
@@ -40,7 +41,9 @@ def params_from(**fields: Any) -> CartPoleParams:
     for key, value in fields.items():
         if key not in _TYPES:
             raise TypeError(f"unknown cart-pole field {key!r}; fields: {', '.join(_TYPES)}")
-        if _TYPES[key] in ("int", int):
+        if value is None and _TYPES[key] == _OPTIONAL_FLOAT:
+            values[key] = None
+        elif _TYPES[key] in ("int", int):
             if isinstance(value, bool) or not float(value).is_integer():
                 raise ValueError(f"CartPoleParams.{key} must be a whole number, got {value!r}")
             values[key] = int(value)
@@ -50,28 +53,48 @@ def params_from(**fields: Any) -> CartPoleParams:
 
 
 class CartPolePlant:
-    """The cart-pole as a plant: observations ``(theta_rad, theta_dot_rad_s)``, the control the force in N.
+    """The cart-pole as a plant: observations ``(theta_rad, theta_dot_rad_s)``, or with ``full_state``
+    ``(theta_rad, theta_dot_rad_s, x_m, x_dot_m_s)``; the control is the force in N.
+
+    On a track (``track_half_length_m``) the step that takes the cart beyond an end sets
+    :attr:`terminated` (a fail state: the episode ends there).
 
     :param params: the physics (default: the paper's), or
+    :param full_state: also observe the cart's position and velocity.
     :param fields: :class:`CartPoleParams` fields that change the default physics.
     """
 
-    def __init__(self, params: CartPoleParams | None = None, **fields: Any) -> None:
+    def __init__(self, params: CartPoleParams | None = None, *, full_state: bool = False, **fields: Any) -> None:
+        if params is not None and not isinstance(params, CartPoleParams):
+            raise TypeError(f"params must be a CartPoleParams, got {params!r}")
         if params is not None and fields:
             raise TypeError("give the cart-pole either params or fields, not both")
+        if not isinstance(full_state, bool):
+            raise TypeError(f"full_state must be true or false, got {full_state!r}")
         self.pole = CartPole(params if params is not None else params_from(**fields))
+        self.full_state = full_state
+        self.terminated = False
         self._noise: np.random.Generator | None = None
+
+    def _observe(self, state: np.ndarray) -> np.ndarray:
+        if self.full_state:
+            return np.array([state[2], state[3], state[0], state[1]])
+        return np.array([state[2], state[3]])
 
     def describe(self) -> dict[str, Any]:
         """The numbers of this plant a domain description must agree with.
 
-        ``dt_s`` (the control period), ``episode_steps``, ``controls`` (name -> limits) and
-        ``speed_limits`` (velocity -> the speed the plant saturates at).
+        ``dt_s`` (the control period), ``episode_steps``, ``controls`` (name -> limits),
+        ``speed_limits`` (velocity -> the speed the plant saturates at) and, on a track,
+        ``terminated_step_reward`` (each step lost by leaving it scores the worst step reward).
         """
         p = self.pole.params
-        return {"dt_s": p.dt_s, "episode_steps": p.episode_steps,
-                "controls": {"F": (-p.force_limit_n, p.force_limit_n)},
-                "speed_limits": {"theta_dot": p.max_speed_rad_s}}
+        spec: dict[str, Any] = {"dt_s": p.dt_s, "episode_steps": p.episode_steps,
+                                "controls": {"F": (-p.force_limit_n, p.force_limit_n)},
+                                "speed_limits": {"theta_dot": p.max_speed_rad_s}}
+        if p.track_half_length_m is not None:
+            spec["terminated_step_reward"] = p.worst_step_reward
+        return spec
 
     def reset(self, rng: np.random.Generator) -> np.ndarray:
         """Hang the pole down at rest (the paper's start).
@@ -84,13 +107,16 @@ class CartPolePlant:
         if p.start_offset_rad > 0 or p.force_noise_n > 0:
             self._noise = np.random.default_rng(int(rng.integers(2**63 - 1)))
         state = self.pole.reset(theta_rad=self.pole.start_angle(self._noise))
-        return np.array([state[2], state[3]])
+        self.terminated = False
+        return self._observe(state)
 
     def step(self, controls: np.ndarray) -> tuple[np.ndarray, float]:
         """Apply the force ``controls[0]`` (N, plus the params' noise, then clipped) for one period."""
         force = self.pole.noisy_force(float(controls[0]), self._noise)
-        theta, theta_dot, reward = self.pole.step(force)
-        return np.array([theta, theta_dot]), reward
+        _, _, reward = self.pole.step(force)
+        state = self.pole.state
+        self.terminated = self.pole.params.off_track(float(state[0]))
+        return self._observe(state), reward
 
 
 def render_cartpole(obs: np.ndarray, params: CartPoleParams | None = None, **fields: Any) -> np.ndarray:

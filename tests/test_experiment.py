@@ -96,3 +96,55 @@ def test_the_cartpole_experiment_is_the_learners_experimentation():
         mine = samples.take(samples["episode"] == k)
         theirs = episode_samples(task, trace, k, chains_of(task, {"theta": 2 * math.pi}))
         np.testing.assert_array_equal(mine["theta_ddot"], theirs["theta_ddot"])
+
+
+class TwoCarts:
+    """Two double integrators driven by one control; the first one's speed saturates at ``CAP``."""
+
+    CAP = 0.3
+
+    def reset(self, rng: np.random.Generator) -> np.ndarray:
+        self.s = np.zeros(4)  # p, p_dot, r, r_dot
+        return self.s.copy()
+
+    def step(self, controls: np.ndarray) -> tuple[np.ndarray, float]:
+        u = float(controls[0])
+        p, v, r, w = self.s
+        v_new = float(np.clip(v + u * DT_S, -self.CAP, self.CAP))
+        self.s = np.array([p + 0.5 * (v + v_new) * DT_S, v_new, r + w * DT_S + 0.5 * u * DT_S**2, w + u * DT_S])
+        return self.s.copy(), 0.0
+
+
+def test_two_chains_one_with_a_speed_limit_keep_their_columns_aligned():
+    variables = tuple(Variable(n, "m" if len(n) == 1 else "m/s", band=0.01) for n in ("p", "p_dot", "r", "r_dot"))
+    domain = Domain(variables, (("p", "p_dot"), ("p_dot", "p_ddot"), ("r", "r_dot"), ("r_dot", "r_ddot")),
+                    (ControlVariable("u", "N", -2.0, 2.0),), initial={"p": 0.0}, goal={"p": 1.0}, dt_s=DT_S)
+    task = Task("two", domain, TwoCarts, ("p_ddot", "r_ddot"), ("p", "r"), speed_limits={"p_dot": TwoCarts.CAP},
+                episode_steps=200, experiment_hold_s=(DT_S, 20 * DT_S))
+    trace, _ = random_episode(task, TwoCarts(), np.random.default_rng(2))
+    s = episode_samples(task, trace, 0, chains_of(task))
+    assert 0 < len(s) < 199  # some samples touched the cap, and they are gone from every column
+    assert np.all(np.abs(s["p_dot"]) < 0.97 * TwoCarts.CAP)
+    np.testing.assert_allclose(s["r_ddot"], s["u"], atol=1e-7)  # the free cart's samples stay true
+    exact = np.abs(s["p_ddot"] - s["u"]) < 1e-7  # the capped cart's, but for a step that saturates part-way
+    assert exact.mean() > 0.9
+
+
+def test_derivative_names_are_free():
+    from qreason.learner import Learner, LearnerSettings
+
+    domain = Domain((Variable("x", "m", -1.0, 1.0, band=0.01), Variable("velocity", "m/s", band=0.01)),
+                    (("x", "velocity"), ("velocity", "acceleration")), (ControlVariable("u", "N", -2.0, 2.0),),
+                    initial={"x": 0.0, "velocity": 0.0}, goal={"x": 0.5, "velocity": 0.0}, dt_s=DT_S)
+    task = Task("free", domain, DoubleIntegrator, ("acceleration",), ("x", "velocity"), episode_steps=120,
+                experiment_hold_s=(DT_S, 10 * DT_S))
+    trace, _ = random_episode(task, DoubleIntegrator(), np.random.default_rng(0))
+    s = episode_samples(task, trace, 0, chains_of(task))
+    assert {"x", "velocity", "acceleration", "u"} <= set(s.names)
+    np.testing.assert_allclose(s["acceleration"], s["u"], atol=1e-7)
+    learner = Learner(task, LearnerSettings(seed=0, discover_landmarks=False))
+    for _ in range(3):
+        learner.run_episode()
+    assert learner.model is not None
+    constraints = {(c.dependent, c.action, c.sign) for r in learner.model.regions for c in r.constraints}
+    assert constraints == {("acceleration", "u", 1)}

@@ -51,7 +51,7 @@ def test_a_plant_that_refuses_its_arguments_gives_one_line():
         get_task("cartpole", {"bogus": 1})
     with pytest.raises(InputError, match="pole_mass_kg"):
         get_task("cartpole", {"pole_mass_kg": -1.0})
-    with pytest.raises(InputError, match="the pendulum plant refuses pole_mass_kg"):
+    with pytest.raises(InputError, match="--plant: .*unexpected keyword argument 'pole_mass_kg'"):
         get_task("pendulum", {"pole_mass_kg": 2.0})
 
 
@@ -68,3 +68,49 @@ def test_a_description_of_another_factory_gets_its_kwargs_and_describe(tmp_path)
     bad.write_text(text.replace("force_limit_n = 20.0", "force_limit = 20.0"), encoding="utf-8")
     with pytest.raises(InputError, match="plant.kwargs: the cartpole plant refuses force_limit=20.0"):
         get_task(str(bad))
+
+
+class _Describing:
+    """A plant whose describe() says whatever the test wants."""
+
+    def __init__(self, spec: object = None, fail: bool = False) -> None:
+        if fail:
+            raise RuntimeError("the rig is not connected")
+        self.spec = spec
+
+    def describe(self) -> object:
+        return self.spec
+
+    def reset(self, rng: np.random.Generator) -> np.ndarray:
+        return np.zeros(2)
+
+    def step(self, controls: np.ndarray) -> tuple[np.ndarray, float]:
+        return np.zeros(2), 0.0
+
+
+@pytest.mark.parametrize(("kwargs", "message"), [
+    ({"fail": True}, "building the cartpole plant .* failed: RuntimeError: the rig is not connected"),
+    ({"spec": 5}, "describe\\(\\) must return a table"),
+    ({"spec": {"dt_s": "fast"}}, "dt_s: expected a positive number"),
+    ({"spec": {"dt_s": 0.02, "speed": 3}}, "gives 'speed'"),
+    ({"spec": {"controls": {"F": 5}}}, "controls.F: expected \\(low, high\\)"),
+    ({"spec": {"controls": {"F": (1.0, -1.0)}}}, "need low < high"),
+    ({"spec": {"speed_limits": {"theta": 3.0}}}, "names as no control or velocity"),
+    ({"spec": {"episode_steps": 2.7}}, "episode_steps must be a whole number"),
+])
+def test_a_plant_that_fails_or_describes_nonsense_gives_one_line(tmp_path, monkeypatch, kwargs, message):
+    monkeypatch.setattr("sim.plant.Probe", _Describing, raising=False)
+    text = shipped_path("cartpole").read_text(encoding="utf-8").replace(
+        'factory = "sim.plant:CartPolePlant"', 'factory = "sim.plant:Probe"')
+    path = tmp_path / "probe.toml"
+    path.write_text(text, encoding="utf-8")
+    with pytest.raises(InputError, match=message) as err:
+        get_task(str(path), kwargs)
+    assert "\n" not in str(err.value)
+
+
+def test_an_older_checkpoint_is_refused_in_one_line():
+    from qreason.learner import Learner
+
+    with pytest.raises(InputError, match="older qreason"):
+        Learner.from_state(get_task("cartpole"), {"settings": object(), "switches": []})

@@ -72,7 +72,7 @@ def get_task(name_or_path: str | Path, plant: Mapping[str, Any] | None = None) -
 
     :param name_or_path: ``cartpole``, ``pendulum``, or ``path/to/domain.toml``.
     :param plant: keyword arguments for the description's plant (a changed plant, noise, a start
-        offset): they replace its ``[plant] kwargs``.
+        offset): they update its ``[plant] kwargs``.
     :raises InputError: an unknown name (the message lists the shipped ones), a bad file, or a
         plant that refuses the arguments.
     """

@@ -138,7 +138,7 @@ def test_noisy_plant_run_resumes_identically(tmp_path):
 @pytest.mark.parametrize(("args", "message"), [
     (["--plant", "bogus=1"], "FIELD=VALUE"),
     (["--plant", "pole_mass_kg=-1"], "pole_mass_kg"),
-    (["--plant", "pole_mass_kg=2", "--domain", "pendulum"], "the pendulum plant refuses pole_mass_kg=2"),
+    (["--plant", "pole_mass_kg=2", "--domain", "pendulum"], "unexpected keyword argument 'pole_mass_kg'"),
     (["--switch-margin", "1.5"], "--switch-margin"),
 ])
 def test_bad_plant_arguments(tmp_path, capsys, args, message):
