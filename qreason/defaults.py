@@ -7,13 +7,19 @@
 
 from __future__ import annotations
 
-__all__ = ["MAX_TIME_S", "STUCK_S", "EXPERIMENT_HOLD_S", "SWITCH_TOLERANCE", "PAST_BAND", "DEPTH"]
+__all__ = ["MAX_TIME_S", "MAX_TIME_STEPS", "STUCK_STEPS", "EXPERIMENT_HOLD_S", "SWITCH_TOLERANCE", "PAST_BAND",
+           "DEPTH"]
 
-#: Infinite time estimates are capped here in the priority's eq. (1), so the gradient stays finite.
+#: Infinite time estimates are capped here in the priority's eq. (1), so the gradient stays finite
+#: (seconds: the executor's own default, 1000 control periods at 50 Hz).
 MAX_TIME_S = 20.0
 
-#: A plan step that takes longer than this has failed.
-STUCK_S = 2.0
+#: The same cap in the domain's own time, when execution settings leave it open: this many control
+#: periods (20 s at 50 Hz, 1000 steps of a plant whose step is 1).
+MAX_TIME_STEPS = 1000
+
+#: A plan step that takes longer than this many control periods has failed (2 s at 50 Hz).
+STUCK_STEPS = 100
 
 #: Random experimentation forces are each held for a duration uniform in this range (20-500 ms).
 EXPERIMENT_HOLD_S = (0.02, 0.5)

@@ -52,7 +52,7 @@ Schema (numbers may be written as constant expressions: ``"-pi"``, ``"radians(2)
 
     [goal]
     kind = "held"                  # reach the goal values and hold them (the only kind so far)
-    values = { theta = 0.0, theta_dot = 0.0 }
+    values = { theta = 0.0, theta_dot = 0.0 }   # every variable (goals that leave one free: not yet)
     hold_exit = { theta = "radians(15)", theta_dot = 2.0 }   # hysteresis: re-plan beyond it
 
     [success]                      # an episode succeeds when over its last `last_s` seconds
@@ -228,6 +228,10 @@ def parse_description(data: Mapping[str, Any], source: str | None = None) -> Dom
     goal = _values(goal_t.get("values"), "goal.values", variables)
     if not goal:
         raise InputError("goal.values: name at least one variable's goal value")
+    free = [v.name for v in variables if v.name not in goal]
+    if free:  # the planner's goal is one qualitative state: every variable needs its value
+        raise InputError(f"goal.values: {', '.join(free)} has no goal value; goals that leave variables free are "
+                         "not supported yet, give every variable a value")
     hold_exit = _values(goal_t.get("hold_exit", {}), "goal.hold_exit", variables, positive=True)
     success = _table(data, "success", "", required=True)
     _check_keys(success, ("last_s", "tolerance", "terminated", "terminated_step_reward"), "success.")

@@ -79,6 +79,7 @@ class PlannedEpisode:
                  choose: Chooser | None = None, plant: Plant | None = None,
                  preferred: Sequence[str] | None = None) -> None:
         self.task, self.space, self.model, self.planner = task, space, model, planner
+        settings = settings.resolved(task.domain.dt_s)
         self.executor, self.settings, self.rng = executor, settings, rng
         self.choose = choose if choose is not None else choose_by(settings)
         self.plant = plant if plant is not None else task.make_plant()
@@ -89,6 +90,7 @@ class PlannedEpisode:
         self.hold = goal_hold(task)
         self.capture = settings.capture and bool(task.hold_exit)
         self.creeping = creeping_transitions(space) if settings.bar_creeping else set()
+        assert settings.stuck_s is not None
         self.stuck_steps = max(1, int(round(settings.stuck_s / domain.dt_s)))
         self.goals: dict[Pair, StepGoal] = {}
         # the state of the run: the plan in force and where in it, the hold, the bars

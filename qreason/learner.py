@@ -34,7 +34,7 @@ from qreason.knowledge import StartingKnowledge
 from qreason.memory import PlanMemory
 from qreason.model import QualitativeModel, model_changes
 from qreason.planner import CachedPlans, Planner
-from qreason.records import EpisodeSummary, EpisodeTrace, LearnerSettings, Pair
+from qreason.records import EpisodeSummary, EpisodeTrace, ExecutionSettings, LearnerSettings, Pair
 from qreason.regions import Induction, TreeOptions, induce_full, make_settings
 from qreason.samples import Samples
 from qreason.situation import situation_facts
@@ -373,4 +373,11 @@ class Learner:
         chains = self.chains()
         rate = self.settings.execution.rate_per_step
         controls = {c.name: ControlTranslation(c.low, c.high, rate) for c in domain.controls}
-        return Executor(chains, controls, self.fields, self.top_speeds, self.settings.execution.max_time_s)
+        max_time_s = self.execution.max_time_s
+        assert max_time_s is not None
+        return Executor(chains, controls, self.fields, self.top_speeds, max_time_s)
+
+    @property
+    def execution(self) -> ExecutionSettings:
+        """The execution settings with every time put in the domain's own time (:meth:`ExecutionSettings.resolved`)."""
+        return self.settings.execution.resolved(self.task.domain.dt_s)

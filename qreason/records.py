@@ -13,11 +13,11 @@ import them from here, and this module imports nothing above :mod:`qreason.error
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from qreason.defaults import DEPTH, MAX_TIME_S, STUCK_S, SWITCH_TOLERANCE
+from qreason.defaults import DEPTH, MAX_TIME_STEPS, STUCK_STEPS, SWITCH_TOLERANCE
 from qreason.errors import InputError
 
 __all__ = ["Pair", "TRANSITION_MODES", "ExecutionSettings", "LearnerSettings", "PlanRecord", "EpisodeTrace",
@@ -38,9 +38,11 @@ class ExecutionSettings:
     :param plan_choice: ``shortest`` (uniform among the shortest plans) or ``uniform`` (uniform
         among all plans up to ``depth``, the paper's choice).
     :param lookahead: aim at the goal itself once it is at most this many plan steps ahead.
-    :param stuck_s: a plan step that takes longer than this counts as failed.
+    :param stuck_s: a plan step that takes longer than this counts as failed (``None``:
+        :data:`~qreason.defaults.STUCK_STEPS` control periods of the domain, see :meth:`resolved`).
     :param rate_per_step: the control's change per step (``None``: bang-bang).
-    :param max_time_s: infinite time estimates are capped here in eq. (1).
+    :param max_time_s: infinite time estimates are capped here in eq. (1) (``None``:
+        :data:`~qreason.defaults.MAX_TIME_STEPS` control periods of the domain).
     :param bars_last: how long a failed transition stays barred: ``episode`` (the rest of the
         episode) or ``next_step`` (until the next plan step that succeeds; on a pendulum that
         pumps, a bar kept all episode forces full rotations).
@@ -56,9 +58,9 @@ class ExecutionSettings:
     depth: int = DEPTH
     plan_choice: str = "shortest"
     lookahead: int = 2
-    stuck_s: float = STUCK_S
+    stuck_s: float | None = None
     rate_per_step: float | None = None
-    max_time_s: float = MAX_TIME_S
+    max_time_s: float | None = None
     bars_last: str = "episode"
     bar_creeping: bool = False
     capture: bool = True
@@ -70,6 +72,18 @@ class ExecutionSettings:
             raise InputError(f"plan choice must be shortest or uniform, got {self.plan_choice!r}")
         if self.depth < 1:
             raise InputError(f"depth must be >= 1, got {self.depth}")
+        for name in ("stuck_s", "max_time_s"):
+            value = getattr(self, name)
+            if value is not None and not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+                raise InputError(f"{name} must be a positive number of seconds, got {value!r}")
+
+    def resolved(self, dt_s: float) -> ExecutionSettings:
+        """These settings with every time left open put in the domain's own time (``dt_s`` a step).
+
+        :param dt_s: the domain's control period.
+        """
+        return replace(self, stuck_s=STUCK_STEPS * dt_s if self.stuck_s is None else self.stuck_s,
+                       max_time_s=MAX_TIME_STEPS * dt_s if self.max_time_s is None else self.max_time_s)
 
 
 @dataclass(frozen=True)
