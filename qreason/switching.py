@@ -38,6 +38,9 @@ class Bisection:
     :param margin: once converged, use ``good`` moved this far towards the known-good side
         (a safety margin under noise).
     :param backoff: after a failure in use (converged), move ``good`` this far back.
+    :param low: no value tried or used lies below this (a switching point's ``u``: 0, the plan as
+        it was executed).
+    :param high: nor above this (``u = 1``: the interval's far end).
     """
 
     good: float = 0.0
@@ -45,6 +48,8 @@ class Bisection:
     tolerance: float = SWITCH_TOLERANCE
     margin: float = 0.0
     backoff: float = 0.02
+    low: float = 0.0
+    high: float = 1.0
     history: list[tuple[float, bool]] = field(default_factory=list)
     tuning_trials: int = 0
     origin: float = 0.0
@@ -70,15 +75,18 @@ class Bisection:
         side = 1.0 if self.bad >= self.good else -1.0
         return Bisection(good=self.good, bad=self.bad, tolerance=self.tolerance,
                          margin=self.margin if margin is None else margin, backoff=self.backoff,
-                         origin=self.origin, recheck=True, bad_side=side)
+                         low=self.low, high=self.high, origin=self.origin, recheck=True, bad_side=side)
 
     @property
     def value(self) -> float:
         """The value to try next (the midpoint), or the one to use once converged."""
         if self.converged or self.recheck:
             toward_good = -1.0 if self.bad > self.good else 1.0
-            return self.good + toward_good * self.margin
-        return 0.5 * (self.good + self.bad)
+            return self._bounded(self.good + toward_good * self.margin)
+        return self._bounded(0.5 * (self.good + self.bad))
+
+    def _bounded(self, x: float) -> float:
+        return min(max(x, self.low), self.high)
 
     def record(self, value: float, passed: bool) -> None:
         """Learn from one trial of ``value``."""
@@ -97,7 +105,7 @@ class Bisection:
         if self.converged:
             if not passed:  # a failure in use: back off towards the known-good side
                 step = -self.backoff if self.bad > self.good else self.backoff
-                self.good += step
+                self.good = self._bounded(self.good + step)
             return
         if passed:
             self.good = value

@@ -172,9 +172,32 @@ def test_reopened_bisection_keeps_its_direction_when_the_margin_fails():
     tuned = Bisection(good=0.03, bad=0.04, tolerance=0.02)  # converged close to the known-good end
     assert tuned.converged
     again = tuned.reopen(margin=0.05)
-    assert again.value == pytest.approx(-0.02)  # the margin moves it past the known-good end, u = 0
+    assert again.value == 0.0  # the margin would move it past the known-good end, u = 0: it stops there
     again.record(again.value, passed=False)
     assert again.converged and again.good == 0.0 and again.bad > again.good  # still bad on the high side
-    assert again.value == pytest.approx(-0.05)  # in use: the margin, towards the good side
+    assert again.value == 0.0  # in use: the margin, towards the good side, bounded by u = 0
     again.record(again.value, passed=False)  # a failure in use backs off towards the good side too
-    assert again.good < 0.0
+    assert again.good == 0.0  # but never below u = 0 (issue 15: the switching point left its interval)
+
+
+def test_the_tuner_never_leaves_its_bounds():
+    """Failures in use back the switching point off towards the known-good end, but never past it: u
+    below 0 would put the switching point beyond the landmark it splits."""
+    from qreason.switching import Bisection
+
+    tuner = Bisection(tolerance=0.02, margin=0.05)
+    for passed in (True, False, True, False, False, True, False):  # bisect until converged
+        tuner.record(tuner.value, passed)
+        if tuner.converged:
+            break
+    for _ in range(200):  # then fail in use, again and again
+        assert 0.0 <= tuner.value <= 1.0
+        tuner.record(tuner.value, False)
+    assert tuner.value == 0.0 and tuner.good == 0.0
+    mirrored = Bisection(good=1.0, bad=0.0, tolerance=0.5, margin=0.2)
+    assert mirrored.converged is False and 0.0 <= mirrored.value <= 1.0
+    for _ in range(100):
+        mirrored.record(mirrored.value, not mirrored.converged)
+        assert 0.0 <= mirrored.value <= 1.0 and 0.0 <= mirrored.good <= 1.0
+    reopened = tuner.reopen(margin=0.3)
+    assert reopened.value == 0.0  # the re-check of the tuned value stays inside too
