@@ -14,7 +14,15 @@ Variants:
   (``--transitions observed --plan-choice uniform --no-landmarks --max-experimentation 3
   --no-alternate``);
 * ``qreason-noise20``: the default with 20 N Gaussian force noise and a 0.05 switching margin
-  (``--plant force_noise_n=20 --switch-margin 0.05``); ``qreason-plain-noise20`` without landmarks.
+  (``--plant force_noise_n=20 --switch-margin 0.05``); ``qreason-plain-noise20`` without landmarks;
+* the imperfections of a real rig (issue 15), each alone and all at once: ``qreason-sensor``
+  (1 deg and 0.05 rad/s Gaussian sensor noise), ``qreason-delay1`` and ``qreason-delay2`` (the
+  force acts one or two steps late), ``qreason-cart20`` (a 20 kg cart), ``qreason-offset``
+  (starts up to 0.3 rad off hanging down), ``qreason-noise40`` (40 N force noise, margin 0.05),
+  ``qreason-rig`` (sensor noise, one step of delay and 20 N force noise).
+
+``--seed-start S`` takes seeds ``S .. S + seeds - 1``: report seeds nobody developed on beside the
+ones that were.
 
 Columns: runs that balanced by episode 10; first balanced episode (median / worst; experimentation
 episodes included); mean episode reward of the second half of the episodes (51-100 for 100) and
@@ -41,6 +49,21 @@ VARIANTS = {
                         "plant": {"force_noise_n": 20.0}, "margin": 0.05},
     "qreason-plain-noise20": {"transitions": "hypotheses", "plan_choice": "shortest", "landmarks": False,
                               "plant": {"force_noise_n": 20.0}},
+    "qreason-sensor": {"transitions": "hypotheses", "plan_choice": "shortest", "landmarks": True,
+                       "plant": {"observation_noise_rad": 0.017453292519943295, "observation_noise_rad_s": 0.05}},
+    "qreason-delay1": {"transitions": "hypotheses", "plan_choice": "shortest", "landmarks": True,
+                       "plant": {"action_delay_steps": 1}},
+    "qreason-delay2": {"transitions": "hypotheses", "plan_choice": "shortest", "landmarks": True,
+                       "plant": {"action_delay_steps": 2}},
+    "qreason-cart20": {"transitions": "hypotheses", "plan_choice": "shortest", "landmarks": True,
+                       "plant": {"cart_mass_kg": 20.0}},
+    "qreason-offset": {"transitions": "hypotheses", "plan_choice": "shortest", "landmarks": True,
+                       "plant": {"start_offset_rad": 0.3}},
+    "qreason-noise40": {"transitions": "hypotheses", "plan_choice": "shortest", "landmarks": True,
+                        "plant": {"force_noise_n": 40.0}, "margin": 0.05},
+    "qreason-rig": {"transitions": "hypotheses", "plan_choice": "shortest", "landmarks": True,
+                    "plant": {"observation_noise_rad": 0.017453292519943295, "observation_noise_rad_s": 0.05,
+                              "action_delay_steps": 1, "force_noise_n": 20.0}, "margin": 0.05},
 }
 
 
@@ -107,6 +130,7 @@ def main() -> None:
     """Run the sweep and print the table (and optionally save the raw records)."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=20)
+    parser.add_argument("--seed-start", type=int, default=0, help="the first seed (seeds S .. S + seeds - 1)")
     parser.add_argument("--episodes", type=int, default=100)
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--variants", default="qreason,qreason-plain,qreason-uniform,observed-only",
@@ -120,14 +144,17 @@ def main() -> None:
     unknown = [v for v in variants if v not in VARIANTS]
     if unknown:
         parser.error(f"unknown variants {unknown}; choose from {', '.join(VARIANTS)}")
-    jobs = [(v, s, args.episodes) for v in variants for s in range(args.seeds)]
+    if args.seed_start < 0:
+        parser.error(f"--seed-start must be >= 0, got {args.seed_start}")
+    seeds = range(args.seed_start, args.seed_start + args.seeds)
+    jobs = [(v, s, args.episodes) for v in variants for s in seeds]
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
         results = list(pool.map(one_run, *zip(*jobs, strict=True)))
     if args.save:
         with open(args.save, "w") as fh:
             json.dump(results, fh)
-    print(f"cart-pole, {args.seeds} seeds x {args.episodes} episodes (experimentation included: 3, "
-          "or more while a region boundary is unsupported)\n")
+    print(f"cart-pole, seeds {seeds.start}-{seeds.stop - 1}, {args.episodes} episodes each (experimentation "
+          "included: 3, or more while a region boundary is unsupported)\n")
     print("\n".join(table(results, args.episodes)))
 
 

@@ -32,7 +32,7 @@ from qreason.records import EpisodeTrace, ExecutionSettings, Pair, PlanRecord
 from qreason.samples import wrap
 from qreason.statespace import QualitativeState, StateSpace
 from qreason.targets import creeping_transitions, goal_hold, step_goal
-from qreason.task import Plant, Task, terminated
+from qreason.task import Plant, Task, terminated, true_observation
 
 __all__ = ["PlanSource", "PlannedEpisode", "run_planned_episode", "choose_by"]
 
@@ -203,6 +203,10 @@ class PlannedEpisode:
         control_names = [c.name for c in controls]
         obs = np.asarray(self.plant.reset(self.rng), dtype=float)
         trace.observations[0] = obs
+        truth = true_observation(self.plant)
+        if truth is not None:
+            trace.true_observations = np.empty_like(trace.observations)
+            trace.true_observations[0] = truth
         u = np.array([c.neutral for c in controls], dtype=float)
         here = space.locate(obs)
         current = here.name
@@ -231,6 +235,8 @@ class PlannedEpisode:
             nxt, reward = self.plant.step(u)
             nxt = np.asarray(nxt, dtype=float)
             trace.controls[t], trace.rewards[t], trace.observations[t + 1] = u, reward, nxt
+            if trace.true_observations is not None:
+                trace.true_observations[t + 1] = true_observation(self.plant)
             if terminated(self.plant):  # the plant ended the episode: nothing after it is observed
                 if self.record is not None and self.plan is not None:
                     self.record.outcome, self.record.reached = "terminated", self.idx

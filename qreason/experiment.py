@@ -22,7 +22,7 @@ from qreason.errors import InputError
 from qreason.executor import Chain
 from qreason.records import EpisodeTrace
 from qreason.samples import Samples, below_speed_limit, random_schedule, samples_from_positions
-from qreason.task import Plant, Task, terminated
+from qreason.task import Plant, Task, terminated, true_observation
 
 __all__ = ["random_episode", "episode_samples", "chains_of", "experiment"]
 
@@ -43,6 +43,8 @@ def random_episode(task: Task, plant: Plant, rng: np.random.Generator, previous:
     domain = task.domain
     steps = task.episode_steps
     obs = [np.asarray(plant.reset(rng), dtype=float)]
+    truth = true_observation(plant)
+    truths: list[np.ndarray | None] | None = [truth] if truth is not None else None
     controls = np.empty((steps, len(domain.controls)))
     segments = np.zeros(steps, dtype=np.int64)
     for j, control in enumerate(domain.controls):
@@ -60,11 +62,15 @@ def random_episode(task: Task, plant: Plant, rng: np.random.Generator, previous:
     for t in range(steps):
         nxt, rewards[t] = plant.step(controls[t])
         obs.append(np.asarray(nxt, dtype=float))
+        if truths is not None:
+            truths.append(true_observation(plant))
         if terminated(plant):  # nothing after the plant's end is a sample of it
-            trace = EpisodeTrace(controls, np.array(obs), rewards, kind="experiment")
+            trace = EpisodeTrace(controls, np.array(obs), rewards, kind="experiment",
+                                 true_observations=np.array(truths) if truths is not None else None)
             trace.end_at(t + 1)
             return trace, segments[: t + 1]
-    return EpisodeTrace(controls, np.array(obs), rewards, kind="experiment"), segments
+    return EpisodeTrace(controls, np.array(obs), rewards, kind="experiment",
+                        true_observations=np.array(truths) if truths is not None else None), segments
 
 
 def chains_of(task: Task, periods: Mapping[str, float] | None = None) -> list[Chain]:

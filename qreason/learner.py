@@ -190,7 +190,7 @@ class Learner:
             episode=self.episode,
             kind=trace.kind,
             reward=self.task.episode_reward(trace.rewards, trace.terminated),
-            balanced=bool(self.task.success(trace.observations, trace.terminated)),
+            balanced=bool(self.task.success(trace.measured, trace.terminated)),
             plans=[asdict(p) for p in trace.plans],
             failures=list(trace.failures),
             wall_time_s=time.perf_counter() - start,

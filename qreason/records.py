@@ -193,6 +193,9 @@ class EpisodeTrace:
     :param kind: ``planned`` or ``experiment``.
     :param terminated: the plant ended the episode after ``T`` steps, fewer than the task's
         ``episode_steps`` or as many (the arrays hold only the steps run).
+    :param true_observations: ``(T + 1, k)`` the true states, where the plant's observations are
+        noisy and it reports the truth beside them (``None``: the observations are the truth).
+        Performance is measured on them; the learner never sees them.
     """
 
     controls: np.ndarray
@@ -202,12 +205,20 @@ class EpisodeTrace:
     failures: list[Pair] = field(default_factory=list)
     kind: str = "planned"
     terminated: bool = False
+    true_observations: np.ndarray | None = None
 
     def end_at(self, steps: int) -> None:
         """The plant terminated the episode after ``steps`` steps: keep only those."""
         self.controls, self.rewards = self.controls[:steps], self.rewards[:steps]
         self.observations = self.observations[: steps + 1]
+        if self.true_observations is not None:
+            self.true_observations = self.true_observations[: steps + 1]
         self.terminated = True
+
+    @property
+    def measured(self) -> np.ndarray:
+        """The states performance is measured on: the true ones where known, else the observations."""
+        return self.true_observations if self.true_observations is not None else self.observations
 
 
 @dataclass

@@ -12,7 +12,7 @@ At the end (and at every checkpoint, cheaply) the folder holds:
 * ``trajectories.npz``: per episode the controls ``(E, T, m)`` applied and the observations
   ``(E, T + 1, k)``, so any result can be re-checked by replaying the controls; ``steps`` and
   ``terminated`` per episode (an episode the plant ended early is padded with NaN after its
-  ``steps``);
+  ``steps``); ``true_observations`` beside the observed ones where the plant's sensors are noisy;
 * ``transfer.json`` (a run started with ``--init-from``): what the transfer kept and changed,
   see :func:`qreason.transfer.transfer_report`;
 * ``learning_curve.png`` and ``episode_last.png`` (a strip of the final episode, when the task
@@ -126,6 +126,8 @@ def write_run(learner: Learner, out: str | os.PathLike[str], wall_time_s: float,
         observations=np.stack([_padded(t.observations, steps + 1) for t in learner.traces]),
         rewards=np.stack([_padded(t.rewards, steps) for t in learner.traces]),
         steps=np.array([len(t.rewards) for t in learner.traces]),
+        **({"true_observations": np.stack([_padded(t.measured, steps + 1) for t in learner.traces])}
+           if any(t.true_observations is not None for t in learner.traces) else {}),
         terminated=np.array([t.terminated for t in learner.traces]),
         variables=np.array(learner.task.domain.names),
         control_names=np.array([c.name for c in learner.task.domain.controls]),

@@ -19,7 +19,7 @@ from qreason.domain import Domain
 from qreason.errors import InputError
 from qreason.samples import wrap
 
-__all__ = ["Plant", "Task", "terminated", "TERMINATIONS"]
+__all__ = ["Plant", "Task", "terminated", "true_observation", "TERMINATIONS"]
 
 #: What a terminated episode is: a ``failure`` (a fail state) or a ``success`` (the goal reached).
 TERMINATIONS = ("failure", "success")
@@ -30,8 +30,19 @@ def terminated(plant: object) -> bool:
     return bool(getattr(plant, "terminated", False))
 
 
+def true_observation(plant: object) -> np.ndarray | None:
+    """The plant's noise-free observation after its last reset or step (its ``true_observation``
+    attribute), where its observations are noisy; ``None``: they are the truth."""
+    truth = getattr(plant, "true_observation", None)
+    return None if truth is None else np.asarray(truth, dtype=float)
+
+
 class Plant(Protocol):
     """What the learner steps: observations are the domain's variables, in the domain's order.
+
+    A plant whose observations are noisy may report the truth beside them in a
+    ``true_observation`` attribute (:func:`true_observation`): rewards, success and the run
+    folder's true trajectory are measured on it, and the learner never sees it.
 
     A plant whose episode can end early (a fail state, a goal that ends the episode: gymnasium's
     ``terminated``) has a ``terminated`` attribute that turns true after the step that ends it;

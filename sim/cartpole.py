@@ -92,6 +92,11 @@ class CartPoleParams:
         before the clip (applied by the environments, :meth:`CartPole.noisy_force`; 0: none).
     :param start_offset_rad: each episode starts at ``initial_theta_rad`` plus a uniform offset in
         ``[-start_offset_rad, start_offset_rad]`` (applied by the environments; 0: none).
+    :param observation_noise_rad: standard deviation of Gaussian noise on the reported ``theta``
+        (an encoder's noise; applied by the environments, the reported angle wrapped again; 0: none).
+    :param observation_noise_rad_s: the same on the reported ``theta_dot`` (0: none).
+    :param action_delay_steps: the force applied in a step is the one commanded this many steps
+        earlier (an amplifier's lag; 0 before the first command; applied by the environments).
     :param track_half_length_m: the cart runs on a track from ``-track_half_length_m`` to
         ``+track_half_length_m``; leaving it is a fail state that ends the episode (applied by the
         environments; ``None``: an unbounded track, the paper's plant).
@@ -110,6 +115,9 @@ class CartPoleParams:
     initial_theta_rad: float = -math.pi
     force_noise_n: float = 0.0
     start_offset_rad: float = 0.0
+    observation_noise_rad: float = 0.0
+    observation_noise_rad_s: float = 0.0
+    action_delay_steps: int = 0
     track_half_length_m: float | None = None
 
     def __post_init__(self) -> None:
@@ -139,7 +147,11 @@ class CartPoleParams:
         if track is not None and not (isinstance(track, int | float) and math.isfinite(track) and track > 0):
             raise ValueError(f"CartPoleParams.track_half_length_m must be a positive finite number or None, "
                              f"got {track!r}")
-        for name in ("force_noise_n", "start_offset_rad"):
+        if isinstance(self.action_delay_steps, bool) or int(self.action_delay_steps) != self.action_delay_steps \
+                or self.action_delay_steps < 0:
+            raise ValueError(f"CartPoleParams.action_delay_steps must be a whole number >= 0, "
+                             f"got {self.action_delay_steps!r}")
+        for name in ("force_noise_n", "start_offset_rad", "observation_noise_rad", "observation_noise_rad_s"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"CartPoleParams.{name} must be a finite number >= 0, got {value!r}")
@@ -153,6 +165,12 @@ class CartPoleParams:
         that stays.
         """
         return -(math.pi**2 + 0.1 * self.max_speed_rad_s**2)
+
+    @property
+    def noisy(self) -> bool:
+        """Whether an episode draws random numbers (a start offset, force or observation noise)."""
+        return (self.start_offset_rad > 0 or self.force_noise_n > 0 or self.observation_noise_rad > 0
+                or self.observation_noise_rad_s > 0)
 
     def off_track(self, x_m: float) -> bool:
         """Whether a cart position lies beyond the track's end (never on an unbounded track)."""
@@ -225,7 +243,7 @@ def _env_step_function(params: CartPoleParams, rk4: ca.Function) -> ca.Function:
     return ca.Function("cartpole_env_step", [state, force], [nxt], ["state", "force_n"], ["next_state"])
 
 
-def _check_force(force_n: object) -> float:
+def check_force(force_n: object) -> float:
     """Return the force as a float, or raise a clear error for NaN, inf or a wrong shape."""
     if type(force_n) is float or type(force_n) is int:  # the fast path of the stepping loop
         value = float(force_n)
@@ -303,7 +321,7 @@ class CartPole:
         """
         x, u, out, evaluate, _ = self._buffer()
         x[:] = self.state
-        u[0] = _check_force(force_n)
+        u[0] = check_force(force_n)
         evaluate()
         self.state = out.copy()
         self.steps += 1
@@ -312,7 +330,7 @@ class CartPole:
 
     def noisy_force(self, force_n: object, rng: np.random.Generator | None) -> float:
         """The commanded force plus the params' Gaussian force noise (drawn from ``rng``), unclipped."""
-        force = _check_force(force_n)
+        force = check_force(force_n)
         if self.params.force_noise_n > 0:
             if rng is None:
                 raise ValueError("force noise needs a random generator")
@@ -331,7 +349,7 @@ class CartPole:
     def clip_force(self, force_n: object) -> float:
         """Validate a force and clip it to the force limit, as :meth:`step` does."""
         limit = self.params.force_limit_n
-        return min(max(_check_force(force_n), -limit), limit)
+        return min(max(check_force(force_n), -limit), limit)
 
     def raw_step(self, state: np.ndarray, force_n: float) -> np.ndarray:
         """One integration step with no clip, cap or wrap (for tests and solvers)."""

@@ -32,7 +32,10 @@ never terminates.
 
 ## Arguments
 ``params``: a :class:`sim.cartpole.CartPoleParams`; ``render_mode``: ``None`` or ``"rgb_array"``;
-``full_state``: observe ``(theta, theta_dot, x, x_dot)`` instead of ``(theta, theta_dot)``.
+``full_state``: observe ``(theta, theta_dot, x, x_dot)`` instead of ``(theta, theta_dot)``. The
+params' ``observation_noise_rad``/``observation_noise_rad_s`` add seeded Gaussian noise to the
+observed angle and speed (``info["state"]`` stays the true state, and the reward is that of the
+true state); ``action_delay_steps`` makes each force act that many steps later.
 """
 
 from __future__ import annotations
@@ -44,7 +47,8 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from sim.cartpole import CartPole, CartPoleParams
+from sim.cartpole import CartPole, CartPoleParams, check_force
+from sim.rig import ActionDelay, sensed
 
 __all__ = ["CartPoleSwingUpEnv", "render_frame"]
 
@@ -106,14 +110,18 @@ class CartPoleSwingUpEnv(gym.Env[np.ndarray, np.ndarray]):
             track = self.params.track_half_length_m
             x_max = math.inf if track is None else track
             low, high = [*low, -x_max, -math.inf], [*high, x_max, math.inf]
+        if self.params.observation_noise_rad_s > 0:
+            low[1], high[1] = -math.inf, math.inf  # a noisy reading of a capped speed may exceed the cap
         self.observation_space = spaces.Box(low=np.array(low), high=np.array(high), dtype=np.float64)
         self._last_force_n = 0.0
+        self._delay = ActionDelay(self.params.action_delay_steps)
 
     def _obs(self) -> np.ndarray:
         s = self.pole.state
+        theta, theta_dot = sensed(s, self.params, self.np_random)
         if self.full_state:
-            return np.array([s[2], s[3], s[0], s[1]], dtype=np.float64)
-        return np.array([s[2], s[3]], dtype=np.float64)
+            return np.array([theta, theta_dot, s[0], s[1]], dtype=np.float64)
+        return np.array([theta, theta_dot], dtype=np.float64)
 
     def _info(self) -> dict[str, Any]:
         return {"state": self.pole.state.copy(), "force_n": self._last_force_n, "step": self.pole.steps}
@@ -129,6 +137,7 @@ class CartPoleSwingUpEnv(gym.Env[np.ndarray, np.ndarray]):
             theta = self.pole.start_angle(self.np_random)
         self.pole.reset(theta, float(opts.get("theta_dot_rad_s", 0.0)))
         self._last_force_n = 0.0
+        self._delay.reset()
         return self._obs(), self._info()
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
@@ -136,7 +145,8 @@ class CartPoleSwingUpEnv(gym.Env[np.ndarray, np.ndarray]):
         arr = np.asarray(action, dtype=float)
         if arr.shape not in {(1,), ()}:
             raise ValueError(f"action must have shape (1,) (the force in N), got shape {arr.shape}")
-        self._last_force_n = self.pole.clip_force(self.pole.noisy_force(arr, self.np_random))
+        commanded = self._delay.push(check_force(arr))  # a bad force is refused when given, not when it acts
+        self._last_force_n = self.pole.clip_force(self.pole.noisy_force(commanded, self.np_random))
         _, _, r = self.pole.step(self._last_force_n)
         terminated = self.params.off_track(float(self.pole.state[0]))
         truncated = self.pole.steps >= self.params.episode_steps and not terminated

@@ -22,8 +22,9 @@ from typing import Any
 
 import numpy as np
 
-from sim.cartpole import CartPole, CartPoleParams
+from sim.cartpole import CartPole, CartPoleParams, check_force
 from sim.env import render_frame
+from sim.rig import ActionDelay, sensed
 
 __all__ = ["CartPolePlant", "params_from", "render_cartpole", "render_pendulum"]
 
@@ -57,7 +58,10 @@ class CartPolePlant:
     ``(theta_rad, theta_dot_rad_s, x_m, x_dot_m_s)``; the control is the force in N.
 
     On a track (``track_half_length_m``) the step that takes the cart beyond an end sets
-    :attr:`terminated` (a fail state: the episode ends there).
+    :attr:`terminated` (a fail state: the episode ends there). With observation noise the
+    observations are what a sensor reports and :attr:`true_observation` holds the state itself
+    (the learner measures success on it); with an action delay each command acts that many steps
+    later. The reward is always that of the true state.
 
     :param params: the physics (default: the paper's), or
     :param full_state: also observe the cart's position and velocity.
@@ -74,12 +78,24 @@ class CartPolePlant:
         self.pole = CartPole(params if params is not None else params_from(**fields))
         self.full_state = full_state
         self.terminated = False
+        self.true_observation: np.ndarray | None = None
         self._noise: np.random.Generator | None = None
+        self._delay = ActionDelay(self.pole.params.action_delay_steps)
 
     def _observe(self, state: np.ndarray) -> np.ndarray:
+        """The observation as sensed (with the params' noise); :attr:`true_observation` keeps it noise-free."""
         if self.full_state:
-            return np.array([state[2], state[3], state[0], state[1]])
-        return np.array([state[2], state[3]])
+            true = np.array([state[2], state[3], state[0], state[1]])
+        else:
+            true = np.array([state[2], state[3]])
+        p = self.pole.params
+        if p.observation_noise_rad == 0 and p.observation_noise_rad_s == 0:
+            self.true_observation = None  # what is observed is the truth
+            return true
+        self.true_observation = true
+        reading = true.copy()
+        reading[0], reading[1] = sensed(self.pole.state, self.pole.params, self._noise)
+        return reading
 
     def describe(self) -> dict[str, Any]:
         """The numbers of this plant a domain description must agree with.
@@ -104,15 +120,16 @@ class CartPolePlant:
         """
         p = self.pole.params
         self._noise = None
-        if p.start_offset_rad > 0 or p.force_noise_n > 0:
+        if p.noisy:
             self._noise = np.random.default_rng(int(rng.integers(2**63 - 1)))
         state = self.pole.reset(theta_rad=self.pole.start_angle(self._noise))
         self.terminated = False
+        self._delay.reset()
         return self._observe(state)
 
     def step(self, controls: np.ndarray) -> tuple[np.ndarray, float]:
         """Apply the force ``controls[0]`` (N, plus the params' noise, then clipped) for one period."""
-        force = self.pole.noisy_force(float(controls[0]), self._noise)
+        force = self.pole.noisy_force(self._delay.push(check_force(controls[0])), self._noise)
         _, _, reward = self.pole.step(force)
         state = self.pole.state
         self.terminated = self.pole.params.off_track(float(state[0]))

@@ -78,3 +78,59 @@ def test_the_environment_terminates_off_the_track_and_reports_the_full_state():
     plain.reset(seed=0)
     ends = [plain.step(np.array([100.0], dtype=np.float32))[2:4] for _ in range(300)]
     assert not any(t for t, _ in ends) and ends[-1][1]  # the paper's plant never terminates, truncates at 300
+
+
+def _run(plant: CartPolePlant, forces, seed: int = 3):
+    obs = [plant.reset(np.random.default_rng(seed))]
+    truths, states, rewards = [plant.true_observation], [plant.pole.state.copy()], []
+    for f in forces:
+        o, r = plant.step(np.array([f]))
+        obs.append(o)
+        truths.append(plant.true_observation)
+        states.append(plant.pole.state.copy())
+        rewards.append(r)
+    return np.array(obs), truths, np.array(states), np.array(rewards)
+
+
+FORCES = list(np.random.default_rng(9).uniform(-100, 100, 120))
+
+
+def test_observation_noise_changes_the_observations_only():
+    obs, truths, states, rewards = _run(CartPolePlant(), FORCES)
+    assert all(t is None for t in truths)  # a noise-free plant observes the truth
+    noisy, n_truths, n_states, n_rewards = _run(
+        CartPolePlant(observation_noise_rad=math.radians(1), observation_noise_rad_s=0.05), FORCES)
+    assert np.array_equal(states, n_states) and np.array_equal(rewards, n_rewards)  # the truth is untouched
+    np.testing.assert_array_equal(np.array(n_truths), obs)  # and reported beside the readings
+    err = noisy - obs
+    err[:, 0] = (err[:, 0] + math.pi) % (2 * math.pi) - math.pi
+    assert 0.5 < np.std(err[:, 0]) / math.radians(1) < 1.5 and 0.5 < np.std(err[:, 1]) / 0.05 < 1.5
+    assert np.all(np.abs(noisy[:, 0]) <= math.pi)  # the reading is an angle again
+    again, *_ = _run(CartPolePlant(observation_noise_rad=math.radians(1), observation_noise_rad_s=0.05), FORCES)
+    np.testing.assert_array_equal(again, noisy)  # seeded from the episode's generator
+
+
+def test_an_action_delay_applies_each_force_that_many_steps_later():
+    _, _, states, _ = _run(CartPolePlant(), [0.0, 0.0, *FORCES[:-2]])
+    _, _, delayed, _ = _run(CartPolePlant(action_delay_steps=2), FORCES)
+    np.testing.assert_array_equal(delayed, states)
+    with pytest.raises(ValueError, match="action_delay_steps"):
+        CartPoleParams(action_delay_steps=1.5)  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="finite"):
+        CartPolePlant(action_delay_steps=3).step(np.array([math.nan]))  # refused when given, not when it acts
+
+
+def test_the_environment_takes_the_same_imperfections():
+    params = CartPoleParams(observation_noise_rad=math.radians(1), action_delay_steps=1)
+    env = gym.make("sim:CartPoleSwingUp-v0", params=params)
+    plain = gym.make("sim:CartPoleSwingUp-v0")
+    obs, info = env.reset(seed=1)
+    plain.reset(seed=1)
+    plain_states = [plain.step(np.array([f], dtype=np.float32))[4]["state"] for f in [0.0, *FORCES[:20]]]
+    states, readings = [], []
+    for f in FORCES[:21]:
+        obs, _, _, _, info = env.step(np.array([f], dtype=np.float32))
+        states.append(info["state"])
+        readings.append(obs[0] - info["state"][2])
+    np.testing.assert_allclose(np.array(states), np.array(plain_states), atol=1e-9)  # forces one step late
+    assert np.std(readings) > 0.3 * math.radians(1)
