@@ -320,7 +320,9 @@ class Planner:
 
         :param init: the initial state's name (brackets optional).
         :param goal: the goal state's name.
-        :param depth: the most steps a plan may take (>= 1).
+        :param depth: the most steps a plan may take (>= 1); more than the states less one asks
+            for nothing more (a simple path visits each state once) and is capped there, so a huge
+            depth costs no grounding.
         :param barred: transitions not to use in this query (soft negative evidence; the caller
             retries without them when no plan remains).
         :param max_plans: stop after this many plans (``timing.truncated`` tells; the list is then
@@ -329,6 +331,8 @@ class Planner:
         """
         if not isinstance(depth, int) or depth < 1:
             raise InputError(f"depth must be an integer >= 1, got {depth!r}")
+        self._control()
+        depth = min(depth, max(1, len(self._states) - 1))  # a simple path has at most one step fewer than states
         grounded = self._ground_s
         self._ground(depth)
         start = time.perf_counter()

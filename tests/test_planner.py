@@ -424,3 +424,11 @@ def test_cached_plans_answer_from_memory_until_cleared(fig3_planner: Planner) ->
     cache.clear()
     cache.plans(START, GOAL, 12)
     assert len(calls) == 3
+
+
+def test_a_depth_beyond_the_states_is_capped(fig3_planner: Planner) -> None:
+    n = len(fig3_planner.states())
+    every = fig3_planner.plans(START, GOAL, n - 1)
+    huge = fig3_planner.plans(START, GOAL, 100_000)
+    assert [p.states for p in huge] == [p.states for p in every] and every
+    assert max(len(p) for p in huge) <= n - 1
