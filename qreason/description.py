@@ -186,18 +186,17 @@ def _described(plant: Any, domain: Domain, fields: dict[str, Any], where: str) -
             controls.append(c)
             continue
         pair, named = limits[c.name], f"{bad}controls.{c.name}"
-        low, high = (_positive(v, named, signed=True) for v in _pair(pair, named))
+        low, high = (_finite(v, named) for v in _pair(pair, named))
         if not low <= c.neutral <= high or not low < high:
             raise InputError(f"{bad}controls.{c.name}: need low < high around the neutral {c.neutral:g}, "
                              f"got {list(pair)!r}")
         controls.append(dataclasses.replace(c, low=low, high=high))
-    dt_s = _positive(spec.get("dt_s", domain.dt_s), f"{bad}dt_s")
+    dt_s = _finite(spec.get("dt_s", domain.dt_s), f"{bad}dt_s", positive=True)
     domain = dataclasses.replace(domain, controls=tuple(controls), dt_s=dt_s)
-    speed = {k: _positive(v, f"{bad}speed_limits.{k}") for k, v in caps.items()}
+    speed = {k: _finite(v, f"{bad}speed_limits.{k}", positive=True) for k, v in caps.items()}
     fields = {**fields, "speed_limits": {**dict(fields["speed_limits"]), **speed}}
     if "terminated_step_reward" in spec:
-        fields["terminated_step_reward"] = _positive(spec["terminated_step_reward"], f"{bad}terminated_step_reward",
-                                                     signed=True)
+        fields["terminated_step_reward"] = _finite(spec["terminated_step_reward"], f"{bad}terminated_step_reward")
     if "episode_steps" in spec:
         steps = spec["episode_steps"]
         if isinstance(steps, bool) or not isinstance(steps, int | float) or steps != int(steps) or steps < 2:
@@ -212,11 +211,11 @@ def _pair(value: Any, where: str) -> tuple[Any, Any]:
     return value[0], value[1]
 
 
-def _positive(value: Any, where: str, signed: bool = False) -> float:
-    """``value`` as a finite float (> 0 unless ``signed``), or a one-line error naming ``where``."""
+def _finite(value: Any, where: str, positive: bool = False) -> float:
+    """``value`` as a finite float (and > 0 when ``positive``), or a one-line error naming ``where``."""
     if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value) or (
-            not signed and value <= 0):
-        raise InputError(f"{where}: expected a {'finite' if signed else 'positive'} number, got {value!r}")
+            positive and value <= 0):
+        raise InputError(f"{where}: expected a {'positive' if positive else 'finite'} number, got {value!r}")
     return float(value)
 
 

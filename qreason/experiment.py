@@ -46,7 +46,7 @@ def random_episode(task: Task, plant: Plant, rng: np.random.Generator, previous:
     truth = true_observation(plant)
     truths: list[np.ndarray | None] | None = [truth] if truth is not None else None
     controls = np.empty((steps, len(domain.controls)))
-    segments = np.zeros(steps, dtype=np.int64)
+    segments = np.zeros(steps, dtype=np.int64)  # the first control's (a description has at least one)
     for j, control in enumerate(domain.controls):
         scale = max(abs(control.low), abs(control.high))
         f, seg = random_schedule(rng, 1, steps, domain.dt_s, scale, task.experiment_hold_s)
@@ -59,18 +59,21 @@ def random_episode(task: Task, plant: Plant, rng: np.random.Generator, previous:
         if j == 0:
             segments = seg[0]
     rewards = np.empty(steps)
+    ended = None
     for t in range(steps):
         nxt, rewards[t] = plant.step(controls[t])
         obs.append(np.asarray(nxt, dtype=float))
         if truths is not None:
             truths.append(true_observation(plant))
         if terminated(plant):  # nothing after the plant's end is a sample of it
-            trace = EpisodeTrace(controls, np.array(obs), rewards, kind="experiment",
-                                 true_observations=np.array(truths) if truths is not None else None)
-            trace.end_at(t + 1)
-            return trace, segments[: t + 1]
-    return EpisodeTrace(controls, np.array(obs), rewards, kind="experiment",
-                        true_observations=np.array(truths) if truths is not None else None), segments
+            ended = t + 1
+            break
+    trace = EpisodeTrace(controls, np.array(obs), rewards, kind="experiment",
+                         true_observations=np.array(truths) if truths is not None else None)
+    if ended is not None:
+        trace.end_at(ended)
+        segments = segments[:ended]
+    return trace, segments
 
 
 def chains_of(task: Task, periods: Mapping[str, float] | None = None) -> list[Chain]:
@@ -111,7 +114,7 @@ def episode_samples(task: Task, trace: EpisodeTrace, episode: int, chains: Seque
         empty += ["step"] + (["segment"] if segments is not None else []) + ["episode"]
         return Samples({n: np.empty(0) for n in dict.fromkeys(empty)})
     columns: dict[str, np.ndarray] = {}
-    keep = np.ones(max(len(trace.observations) - 2, 0), dtype=bool)
+    keep = np.ones(len(trace.observations) - 2, dtype=bool)
     for chain in chains:
         positions = trace.observations[:, names.index(chain.position)]
         keep &= below_speed_limit(positions, domain.dt_s, chain.period, task.speed_limits.get(chain.velocity))
