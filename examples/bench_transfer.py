@@ -28,7 +28,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import pickle
 import statistics
 from concurrent.futures import ProcessPoolExecutor
 
@@ -49,6 +48,7 @@ def _run(learner, episodes: int) -> dict:
 
 def one_seed(seed: int, source_episodes: int, transfer_episodes: int, scratch_episodes: int) -> dict:
     """The source run, then per plant the transferred and the scratch run, of one seed."""
+    from qreason.checkpoint import through_file
     from qreason.domains import get_task
     from qreason.learner import Learner, LearnerSettings
     from qreason.model import model_changes
@@ -56,14 +56,14 @@ def one_seed(seed: int, source_episodes: int, transfer_episodes: int, scratch_ep
 
     source = Learner(get_task("cartpole"), LearnerSettings(seed=seed))
     _run(source, source_episodes)
-    state = pickle.dumps(source.state())
+    state = source.state()
     out = {"seed": seed, "plants": {}}
     tol = source.settings.boundary_tolerance
     for name, plant in PLANTS.items():
         task = get_task("cartpole", plant)
         out["plants"][name] = {}
         for method, retry in (("transfer", True), ("transfer --keep-plan", False)):
-            moved = transfer_learner({"domain": "cartpole", "plant": {}}, pickle.loads(state), task,
+            moved = transfer_learner({"domain": "cartpole", "plant": {}}, through_file(state), task,
                                      LearnerSettings(seed=seed), "source", retry_shortest=retry)
             transfer = _run(moved, transfer_episodes)
             report = transfer_report(moved)

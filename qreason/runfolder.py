@@ -1,7 +1,8 @@
 """The run folder of a training run: what it leaves, written atomically, and its checkpoint.
 
 After every episode the learner's state (and that of its random generator) is saved to
-``checkpoint.pkl``, so ``qreason train --resume DIR`` continues exactly where the run stopped.
+``checkpoint.npz`` (:mod:`qreason.checkpoint`: the safe format, no pickle), so ``qreason train
+--resume DIR`` continues exactly where the run stopped.
 At the end (and at every checkpoint, cheaply) the folder holds:
 
 * ``summary.json``: ``episode_rewards``, ``balanced``, ``first_balanced_episode`` (1-based or
@@ -23,45 +24,16 @@ from __future__ import annotations
 
 import json
 import os
-import pickle
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from qreason.errors import InputError
-from qreason.io import atomic_path, atomic_save_npz, atomic_write_json, atomic_write_text, ensure_dir
+from qreason.checkpoint import CHECKPOINT, load_checkpoint, save_checkpoint
+from qreason.io import atomic_save_npz, atomic_write_json, atomic_write_text, ensure_dir
 from qreason.learner import Learner
 
 __all__ = ["CHECKPOINT", "save_checkpoint", "load_checkpoint", "write_run", "summary_of"]
-
-CHECKPOINT = "checkpoint.pkl"
-
-
-def save_checkpoint(learner: Learner, out: str | os.PathLike[str], meta: dict[str, Any]) -> Path:
-    """Write the learner's state and ``meta`` (how to rebuild its task) to ``out/checkpoint.pkl``."""
-    path = Path(out) / CHECKPOINT
-    with atomic_path(path) as tmp, open(tmp, "wb") as fh:
-        pickle.dump({"meta": meta, "learner": learner.state()}, fh, protocol=pickle.HIGHEST_PROTOCOL)
-    return path
-
-
-def load_checkpoint(folder: str | os.PathLike[str], option: str = "--resume") -> tuple[dict[str, Any], dict[str, Any]]:
-    """``(meta, learner state)`` of a run folder; :class:`InputError` if it has no readable checkpoint.
-
-    :param folder: the run folder.
-    :param option: the command-line option that named it (for the error message).
-    """
-    path = Path(folder) / CHECKPOINT
-    if not path.is_file():
-        raise InputError(f"{folder} holds no {CHECKPOINT}; {option} takes the folder of a `qreason train` run")
-    try:
-        with open(path, "rb") as fh:
-            data = pickle.load(fh)
-        return data["meta"], data["learner"]
-    except (pickle.UnpicklingError, EOFError, KeyError, AttributeError, ImportError) as exc:
-        raise InputError(f"{path} is not a qreason checkpoint ({exc}); start a new run instead") from exc
-
 
 def summary_of(learner: Learner, wall_time_s: float, meta: dict[str, Any]) -> dict[str, Any]:
     """The ``summary.json`` document."""

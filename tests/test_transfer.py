@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import pickle
 
 import numpy as np
 import pytest
 
+from qreason.checkpoint import through_file
 from qreason.domains import get_task
 from qreason.errors import InputError
 from qreason.learner import Learner, LearnerSettings
@@ -32,7 +32,7 @@ def source() -> Learner:
 
 
 def _state(learner: Learner) -> dict:
-    return pickle.loads(pickle.dumps(learner.state()))  # what a checkpoint gives back
+    return through_file(learner.state())  # what a checkpoint gives back
 
 
 def _transfer(source: Learner, plant: dict, episodes: int, seed: int = 7, retry_shortest: bool = True) -> Learner:

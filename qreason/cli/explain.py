@@ -22,11 +22,11 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Print the explanation and draw it."""
+    from qreason.checkpoint import load_checkpoint
     from qreason.domains import get_task
     from qreason.explain import explain
     from qreason.learner import Learner
     from qreason.plots.plans import plot_plans
-    from qreason.runfolder import load_checkpoint
 
     meta, state = load_checkpoint(args.run)
     learner = Learner.from_state(get_task(meta["domain"], meta.get("plant")), state)

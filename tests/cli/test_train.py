@@ -27,7 +27,7 @@ def run_dir(tmp_path_factory):
 
 def test_run_folder_has_every_file(run_dir):
     for name in ("summary.json", "model.json", "model.txt", "model.lp", "model.png", "transitions.lp",
-                 "plans.jsonl", "trajectories.npz", "learning_curve.png", "episode_last.png", "checkpoint.pkl"):
+                 "plans.jsonl", "trajectories.npz", "learning_curve.png", "episode_last.png", "checkpoint.npz"):
         assert (run_dir / name).stat().st_size > 0, name
     summary = json.loads((run_dir / "summary.json").read_text())
     assert len(summary["episode_rewards"]) == len(summary["balanced"]) == 5
@@ -193,10 +193,10 @@ def test_init_from_refuses_what_cannot_transfer(run_dir, tmp_path, capsys):
 def test_init_from_never_writes_into_its_source(run_dir, tmp_path, monkeypatch, capsys):
     import hashlib
 
-    digest = hashlib.md5((run_dir / "checkpoint.pkl").read_bytes()).hexdigest()
+    digest = hashlib.md5((run_dir / "checkpoint.npz").read_bytes()).hexdigest()
     assert main(["train", "--init-from", str(run_dir), "--out", str(run_dir), "--no-progress"]) == 2
     assert "is the --init-from run itself" in capsys.readouterr().err
     monkeypatch.chdir(tmp_path)
     assert main(["train", "--init-from", str(run_dir), "--episodes", "1", "--no-progress"]) == 0
     assert (tmp_path / "runs" / f"cartpole-seed0-from-{run_dir.name}" / "transfer.json").is_file()
-    assert hashlib.md5((run_dir / "checkpoint.pkl").read_bytes()).hexdigest() == digest
+    assert hashlib.md5((run_dir / "checkpoint.npz").read_bytes()).hexdigest() == digest

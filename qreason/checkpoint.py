@@ -1,0 +1,111 @@
+"""A run's checkpoint, ``checkpoint.npz``: the learner's state in the safe format, no pickle.
+
+After every episode the learner's state (its random generator's included) and the run's
+``meta`` (how to rebuild its task: domain, plant, settings) are written atomically to
+``checkpoint.npz`` (:mod:`qreason.safestate`: JSON for the structure, NPZ for the arrays, a
+format version and a SHA-256). Loading one never imports or runs anything the file names: the
+classes it may hold are the table :data:`ALLOWED` below. ``checkpoint.pkl``, the pickle of older
+qreason versions, is refused: unpickling runs whatever code the file holds.
+
+>>> # meta, state = load_checkpoint("runs/cartpole"); Learner.from_state(task, state)
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+from qreason import (
+    acceleration,
+    memory,
+    model,
+    pade,
+    quantity,
+    records,
+    regions,
+    samples,
+    statespace,
+    switching,
+    transitions,
+)
+from qreason.errors import InputError
+from qreason.io import atomic_path
+from qreason.safestate import class_name, load_state, read_header, save_state
+
+__all__ = ["CHECKPOINT", "OLD_CHECKPOINT", "ALLOWED", "save_checkpoint", "load_checkpoint", "is_checkpoint",
+           "through_file"]
+
+CHECKPOINT = "checkpoint.npz"
+OLD_CHECKPOINT = "checkpoint.pkl"
+
+#: The classes a checkpoint (or an exported controller) may hold, by ``module.QualName``.
+ALLOWED: dict[str, type] = {class_name(c): c for c in (
+    acceleration.AccelerationField,
+    memory.PlanMemory,
+    model.Constraint, model.QualitativeModel, model.Region, model.VariableInfo,
+    pade.PadeOptions, pade.PadeResult,
+    quantity.QValue, quantity.QuantitySpace,
+    records.EpisodeSummary, records.EpisodeTrace, records.ExecutionSettings, records.LearnerSettings,
+    records.PlanRecord,
+    regions.Induction, regions.InductionSettings, regions.TreeOptions,
+    samples.Samples,
+    statespace.StateSpace,
+    switching.Bisection, switching.SwitchingLandmark,
+    transitions.Action, transitions.TransitionTable,
+)}
+
+
+def _version() -> str:
+    from qreason.version import __version__
+
+    return __version__
+
+
+def save_checkpoint(learner: Any, out: str | os.PathLike[str], meta: dict[str, Any]) -> Path:
+    """Write ``learner.state()`` and ``meta`` (how to rebuild its task) to ``out/checkpoint.npz``, atomically."""
+    path = Path(out) / CHECKPOINT
+    with atomic_path(path) as tmp:
+        save_state(tmp, {"meta": meta, "learner": learner.state()}, kind="checkpoint", allowed=ALLOWED,
+                   meta={"qreason": _version()})
+    stale = Path(out) / OLD_CHECKPOINT
+    if stale.exists():  # a pickle left by an older version would only mislead
+        stale.unlink()
+    return path
+
+
+def is_checkpoint(path: str | os.PathLike[str]) -> bool:
+    """Whether ``path`` is a qreason checkpoint file (by its header; the rest is checked on load)."""
+    try:
+        return read_header(path).get("kind") == "checkpoint"
+    except InputError:
+        return False
+
+
+def load_checkpoint(folder: str | os.PathLike[str], option: str = "--resume") -> tuple[dict[str, Any], dict[str, Any]]:
+    """``(meta, learner state)`` of a run folder; :class:`InputError` if it has no trustworthy checkpoint.
+
+    :param folder: the run folder.
+    :param option: the command-line option that named it (for the error message).
+    """
+    path = Path(folder) / CHECKPOINT
+    if not path.is_file():
+        if (Path(folder) / OLD_CHECKPOINT).is_file():
+            raise InputError(f"{folder} holds only {OLD_CHECKPOINT}, the pickle format of older qreason versions, "
+                             "which is never loaded (unpickling can run code); train the run again")
+        raise InputError(f"{folder} holds no {CHECKPOINT}; {option} takes the folder of a `qreason train` run")
+    data = load_state(path, kind="checkpoint", allowed=ALLOWED)
+    if not (isinstance(data, dict) and isinstance(data.get("meta"), dict) and isinstance(data.get("learner"), dict)):
+        raise InputError(f"{path} is not a qreason checkpoint (no meta and learner state); start a new run instead")
+    return data["meta"], data["learner"]
+
+
+def through_file(state: dict[str, Any]) -> dict[str, Any]:
+    """``state`` written to and read back from the checkpoint format in memory: what a checkpoint gives back."""
+    import io
+
+    buf = io.BytesIO()
+    save_state(buf, state, kind="checkpoint", allowed=ALLOWED)
+    result = load_state(buf, kind="checkpoint", allowed=ALLOWED)
+    assert isinstance(result, dict)
+    return result
