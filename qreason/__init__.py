@@ -2,13 +2,21 @@
 
 The loop: experiment, induce a qualitative model (Padé + a decision tree), abstract a
 qualitative state space, plan in ASP with clingo, execute reactively, feed back.
+
+``from qreason import Controller`` gives the learned controller you can take away
+(:mod:`qreason.controller`); it is imported on first use, so ``import qreason`` stays cheap.
 """
 
-from importlib.metadata import PackageNotFoundError, version
+from typing import Any
 
-try:
-    __version__ = version("qreason")
-except PackageNotFoundError:  # running from a source tree that was never installed
-    __version__ = "0.0.0+unknown"
+from qreason.version import __version__
 
-__all__ = ["__version__"]
+__all__ = ["__version__", "Controller"]
+
+
+def __getattr__(name: str) -> Any:
+    if name == "Controller":
+        from qreason.controller import Controller
+
+        return Controller
+    raise AttributeError(f"module 'qreason' has no attribute {name!r}")

@@ -58,10 +58,14 @@ class DescribedTask(Task):
     :param settings: ``{"learner": {...}, "execution": {...}}``: fields of
         :class:`~qreason.records.LearnerSettings` and :class:`~qreason.records.ExecutionSettings`.
     :param source: the description file it was read from (``None``: built in Python).
+    :param observe: the description's expressions that map a plant observation to the variables
+        (``None``: the plant reports the variables); a :class:`~qreason.controller.Controller`
+        applies them to the raw observations of the environment it is given.
     """
 
     settings: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
     source: str | None = None
+    observe: tuple[Expression, ...] | None = None
 
 
 @dataclass(frozen=True)
@@ -143,7 +147,7 @@ class DomainDescription:
                 render = functools.partial(render, **kwargs)
         return DescribedTask(
             domain=domain, make_plant=functools.partial(self.make_plant, dict(overrides or {})),
-            settings=self.settings, source=self.source, render=render, **fields,
+            settings=self.settings, source=self.source, render=render, observe=self.observe, **fields,
         )
 
     @property

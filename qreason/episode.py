@@ -69,7 +69,9 @@ class PlannedEpisode:
     :param rng: the source of every random choice (plan choice, random actions).
     :param choose: picks a plan from the canonically sorted candidates (default: by
         ``settings.plan_choice``, :func:`choose_by`).
-    :param plant: the plant to run (default: a new one from the task).
+    :param plant: the plant :meth:`run` runs (default: a new one from the task). Without
+        :meth:`run`, a caller that steps its own plant calls :meth:`start` with the first
+        observation, then :meth:`control` and :meth:`observe` once per control step.
     :param preferred: a remembered plan (its state names) to follow first when the episode starts
         in its first state; any later plan is searched as usual.
     """
@@ -82,7 +84,7 @@ class PlannedEpisode:
         settings = settings.resolved(task.domain.dt_s)
         self.executor, self.settings, self.rng = executor, settings, rng
         self.choose = choose if choose is not None else choose_by(settings)
-        self.plant = plant if plant is not None else task.make_plant()
+        self.plant = plant  # None: a new one from the task when the episode runs
         self.preferred = list(preferred) if preferred else None
         domain = task.domain
         self.names = domain.names
@@ -101,6 +103,9 @@ class PlannedEpisode:
         self.holding = False
         self.random_left = 0  # control steps of a random action left (no plan at all)
         self.barred: set[Pair] = set()
+        self.t, self.obs, self.u = 0, np.empty(0), np.empty(0)  # set by start()
+        self.here: QualitativeState | None = None
+        self.current = ""
         steps, k, m = task.episode_steps, len(self.names), len(domain.controls)
         self.trace = EpisodeTrace(np.empty((steps, m)), np.empty((steps + 1, k)), np.empty(steps))
 
@@ -195,65 +200,91 @@ class PlannedEpisode:
         passed = [dst for _, dst, _ in abstract_trace(self.space, np.vstack([obs, nxt]), self.task.domain.dt_s)]
         return passed or [there.name]
 
-    # -- the episode ---------------------------------------------------------------------------
-    def run(self) -> EpisodeTrace:
-        """Run the episode; returns its trace."""
-        task, space, trace = self.task, self.space, self.trace
+    # -- the episode, one control step at a time ------------------------------------------------
+    def start(self, obs: np.ndarray) -> None:
+        """Begin at the first observation ``obs`` (the plant just reset): locate it and plan."""
+        self.t, self.obs = 0, np.asarray(obs, dtype=float)
+        self.u = np.array([c.neutral for c in self.task.domain.controls], dtype=float)
+        self.here = self.space.locate(self.obs)
+        self.current = self.here.name
+        try:
+            self.new_plan(self.current, 0)
+        except NoPlanError:
+            self.plan = None
+
+    def control(self) -> np.ndarray:
+        """The controls for the current observation: the executor's decision for the plan in force.
+
+        Re-plans first when the hold is lost or no plan is in force; with no plan at all, a random
+        control held for a random time (``task.experiment_hold_s``).
+        """
+        task, t, obs = self.task, self.t, self.obs
         controls = task.domain.controls
-        control_names = [c.name for c in controls]
-        obs = np.asarray(self.plant.reset(self.rng), dtype=float)
+        if self.holding and not self.in_hold_band(obs):
+            self.holding = False
+            self.new_plan(self.current, t)
+        if not self.holding and self.plan is None and self.random_left <= 0:
+            self.new_plan(self.current, t)
+            if self.plan is None and not self.holding:  # no plan at all: a random action, then re-plan
+                lo_s, hi_s = task.experiment_hold_s
+                self.random_left = max(1, int(round(self.rng.uniform(lo_s, hi_s) / task.domain.dt_s)))
+                self.u = np.array([self.rng.uniform(c.low, c.high) for c in controls])
+        goal = self._target()
+        if goal is not None:
+            names = [c.name for c in controls]
+            values = dict(zip(self.names, obs.tolist(), strict=True))
+            decision = self.executor.decide(values, goal, _constraint_signs(self.model, values),
+                                            dict(zip(names, self.u.tolist(), strict=True)))
+            self.u = np.array([decision.controls[name] for name in names])
+        else:
+            self.random_left -= 1
+        return self.u
+
+    def observe(self, nxt: np.ndarray) -> None:
+        """Take the observation after the control step: the states passed, progress, failure, stuck."""
+        t, nxt = self.t, np.asarray(nxt, dtype=float)
+        there = self.space.locate(nxt)
+        assert self.here is not None, "start() first"
+        if there.name != self.current:
+            for state in self._passed(self.obs, nxt, self.here, there):
+                self._advance(state, nxt, t)
+            self.current, self.here = there.name, there
+        if self.plan is not None and t + 1 - self.entered > self.stuck_steps:
+            self._fail("stuck", self.current, nxt)
+            self.new_plan(self.current, t + 1)
+        self.obs, self.t = nxt, t + 1
+
+    def run(self) -> EpisodeTrace:
+        """Run the episode on the plant; returns its trace."""
+        trace = self.trace
+        plant = self.plant if self.plant is not None else self.task.make_plant()
+        obs = np.asarray(plant.reset(self.rng), dtype=float)
         trace.observations[0] = obs
-        truth = true_observation(self.plant)
+        truth = true_observation(plant)
         if truth is not None:
             trace.true_observations = np.empty_like(trace.observations)
             trace.true_observations[0] = truth
-        u = np.array([c.neutral for c in controls], dtype=float)
-        here = space.locate(obs)
-        current = here.name
-        try:
-            self.new_plan(current, 0)
-        except NoPlanError:
-            self.plan = None
-        for t in range(task.episode_steps):
-            if self.holding and not self.in_hold_band(obs):
-                self.holding = False
-                self.new_plan(current, t)
-            if not self.holding and self.plan is None and self.random_left <= 0:
-                self.new_plan(current, t)
-                if self.plan is None and not self.holding:  # no plan at all: a random action, then re-plan
-                    lo_s, hi_s = task.experiment_hold_s
-                    self.random_left = max(1, int(round(self.rng.uniform(lo_s, hi_s) / task.domain.dt_s)))
-                    u = np.array([self.rng.uniform(c.low, c.high) for c in controls])
-            goal = self._target()
-            if goal is not None:
-                values = dict(zip(self.names, obs.tolist(), strict=True))
-                decision = self.executor.decide(values, goal, _constraint_signs(self.model, values),
-                                                dict(zip(control_names, u.tolist(), strict=True)))
-                u = np.array([decision.controls[name] for name in control_names])
-            else:
-                self.random_left -= 1
-            nxt, reward = self.plant.step(u)
+        self.start(obs)
+        for t in range(self.task.episode_steps):
+            u = self.control()
+            nxt, reward = plant.step(u)
             nxt = np.asarray(nxt, dtype=float)
             trace.controls[t], trace.rewards[t], trace.observations[t + 1] = u, reward, nxt
             if trace.true_observations is not None:
-                trace.true_observations[t + 1] = true_observation(self.plant)
-            if terminated(self.plant):  # the plant ended the episode: nothing after it is observed
+                trace.true_observations[t + 1] = true_observation(plant)
+            if terminated(plant):  # the plant ended the episode: nothing after it is observed
                 if self.record is not None and self.plan is not None:
                     self.record.outcome, self.record.reached = "terminated", self.idx
                 trace.end_at(t + 1)
                 return trace
-            there = space.locate(nxt)
-            if there.name != current:
-                for state in self._passed(obs, nxt, here, there):
-                    self._advance(state, nxt, t)
-                current, here = there.name, there
-            if self.plan is not None and t + 1 - self.entered > self.stuck_steps:
-                self._fail("stuck", current, nxt)
-                self.new_plan(current, t + 1)
-            obs = nxt
+            self.observe(nxt)
+        self.finish()
+        return trace
+
+    def finish(self) -> None:
+        """Close the record of a plan still in force when the episode ends."""
         if self.record is not None and self.record.outcome == "episode_end" and self.plan is not None:
             self.record.reached = self.idx
-        return trace
 
 
 def run_planned_episode(

@@ -26,10 +26,11 @@ import numpy as np
 
 from qreason.abstraction import abstract_trace
 from qreason.acceleration import AccelerationField
+from qreason.assembly import chains, make_executor, make_planner
 from qreason.episode import PlannedEpisode
 from qreason.errors import InputError
-from qreason.executor import Chain, ControlTranslation, Executor
-from qreason.experiment import chains_of, episode_samples, random_episode
+from qreason.executor import Chain, Executor
+from qreason.experiment import episode_samples, random_episode
 from qreason.knowledge import StartingKnowledge
 from qreason.memory import PlanMemory
 from qreason.model import QualitativeModel, model_changes
@@ -343,9 +344,7 @@ class Learner:
         observed = TransitionTable(observed={p: dict(a) for p, a in self.transitions.observed.items()})
         key = (self.space, self.model)  # equal spaces and models give the same facts
         if self._planner is None or key != self._planner_key:
-            constants = {"hyp_scope": "none"} if self.settings.transitions == "observed" else {}
-            planner = Planner(rules_dir=self.settings.rules_dir, constants=constants)
-            planner.add_facts(situation_facts(self.space, self.model, observed))
+            planner = make_planner(self.settings, self.space, self.model, observed)
             self._planner, self._planner_key = planner, key
             self._cache = CachedPlans(planner)
             self._cached_pairs = set(observed.observed)
@@ -364,18 +363,11 @@ class Learner:
 
     def chains(self) -> list[Chain]:
         """The derivative chain of every induced acceleration, with its period once discovered circular."""
-        domain = self.task.domain
-        return chains_of(self.task, {n: span for n in self._circular if (span := domain.variable(n).span) is not None})
+        return chains(self.task, self._circular)
 
     def executor(self) -> Executor:
         """The executor with the current acceleration fields and top speeds."""
-        domain = self.task.domain
-        chains = self.chains()
-        rate = self.settings.execution.rate_per_step
-        controls = {c.name: ControlTranslation(c.low, c.high, rate) for c in domain.controls}
-        max_time_s = self.execution.max_time_s
-        assert max_time_s is not None
-        return Executor(chains, controls, self.fields, self.top_speeds, max_time_s)
+        return make_executor(self.task, self.settings.execution, self._circular, self.fields, self.top_speeds)
 
     @property
     def execution(self) -> ExecutionSettings:

@@ -61,17 +61,20 @@ class Planner:
     :param rules_dir: the folder of ``.lp`` rules (``None``: the shipped ``asp/``).
     :param facts: fact files to load (self-contained situations, see :func:`write_situation`).
     :param constants: ``#const`` overrides, e.g. ``{"hyp_scope": "all"}``.
+    :param rules: the rules as program texts, instead of ``rules_dir``'s files (an exported
+        controller carries the rules it was trained with).
     """
 
     rules_dir: str | os.PathLike[str] | None = None
     facts: Sequence[str | os.PathLike[str]] = ()
     constants: dict[str, str] = field(default_factory=dict)
+    rules: Sequence[str] | None = None
     timing: Timing = field(default_factory=Timing, init=False)
 
     def __post_init__(self) -> None:
-        self._rules = rule_files(self.rules_dir)
+        self._rules = rule_files(self.rules_dir) if self.rules is None else []
         self._files = [Path(p) for p in self.facts]
-        self._texts: list[str] = []
+        self._texts: list[str] = list(self.rules or [])
         self._ctl: clingo.Control | None = None
         self._messages: list[str] = []
         self._depth = 0

@@ -19,7 +19,7 @@ from qreason.errors import QReasonError
 __all__ = ["main", "build_parser"]
 
 # Sub-command modules, in the order ``qreason --help`` lists them.
-_COMMANDS = ("train", "explain", "bench", "sim", "induce", "plan", "bound", "domains", "rules")
+_COMMANDS = ("train", "explain", "export", "evaluate", "bench", "sim", "induce", "plan", "bound", "domains", "rules")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,0 +1,60 @@
+"""The executor and the planner of a learned situation, built the same way for training and for use.
+
+:class:`~qreason.learner.Learner` (which keeps learning) and :class:`~qreason.controller.Controller`
+(which only acts) both turn what was learned into the two working parts of an episode here, so a
+controller loaded from a file acts exactly as the learner that wrote it.
+
+>>> # executor = make_executor(task, settings.execution, circular, fields, top_speeds)
+>>> # planner = make_planner(settings, space, model, observed)
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping, Sequence
+
+from qreason.acceleration import AccelerationField
+from qreason.executor import Chain, ControlTranslation, Executor
+from qreason.experiment import chains_of
+from qreason.model import QualitativeModel
+from qreason.planner import Planner
+from qreason.records import ExecutionSettings, LearnerSettings
+from qreason.situation import situation_facts
+from qreason.statespace import StateSpace
+from qreason.task import Task
+from qreason.transitions import TransitionTable
+
+__all__ = ["chains", "make_executor", "make_planner"]
+
+
+def chains(task: Task, circular: Iterable[str]) -> list[Chain]:
+    """The derivative chain of every induced acceleration, with its period for a circular position."""
+    domain = task.domain
+    return chains_of(task, {n: span for n in circular if (span := domain.variable(n).span) is not None})
+
+
+def make_executor(task: Task, execution: ExecutionSettings, circular: Iterable[str],
+                  fields: Mapping[str, AccelerationField], top_speeds: Mapping[str, float]) -> Executor:
+    """The reactive executor over the acceleration ``fields`` and the ``top_speeds`` seen.
+
+    :param execution: the execution settings (times resolved or not: resolved here).
+    :param circular: the variables known to be circular.
+    """
+    domain = task.domain
+    rate = execution.rate_per_step
+    controls = {c.name: ControlTranslation(c.low, c.high, rate) for c in domain.controls}
+    max_time_s = execution.resolved(domain.dt_s).max_time_s
+    assert max_time_s is not None
+    return Executor(chains(task, circular), controls, dict(fields), dict(top_speeds), max_time_s)
+
+
+def make_planner(settings: LearnerSettings, space: StateSpace, model: QualitativeModel | None,
+                 observed: TransitionTable, rules: Sequence[str] | None = None) -> Planner:
+    """A planner loaded with the state space, the model and the observed transitions.
+
+    :param settings: ``transitions`` (``observed``: no continuity hypotheses) and ``rules_dir``.
+    :param rules: rule texts that replace ``settings.rules_dir``'s files.
+    """
+    constants = {"hyp_scope": "none"} if settings.transitions == "observed" else {}
+    planner = Planner(rules_dir=settings.rules_dir if rules is None else None, constants=constants, rules=rules)
+    planner.add_facts(situation_facts(space, model, observed))
+    return planner

@@ -1,0 +1,158 @@
+"""Tests of the controller you can take away (qreason.controller) and `qreason export` / `qreason evaluate`."""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import json
+import subprocess
+import sys
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import sim  # noqa: F401  (registers sim:CartPoleSwingUp-v0)
+from qreason import Controller
+from qreason.cli import main
+from qreason.domains import get_task
+from qreason.errors import InputError
+from qreason.learner import Learner, LearnerSettings
+
+
+@pytest.fixture(scope="module")
+def cartpole_run(tmp_path_factory):
+    """A 60-episode run on the paper's cart-pole and its exported controller."""
+    out = tmp_path_factory.mktemp("ctl") / "run"
+    assert main(["train", "--episodes", "60", "--seed", "0", "--out", str(out), "--no-progress"]) == 0
+    assert main(["export", str(out), "--out", str(out.parent / "controller.npz")]) == 0
+    return out, out.parent / "controller.npz"
+
+
+def _gym_loop(controller, env_id: str, episodes: int, seed: int = 0) -> list[float]:
+    """The README's plain gymnasium loop: mean step reward of each episode."""
+    env = gym.make(env_id)
+    means = []
+    for e in range(episodes):
+        obs, _ = env.reset(seed=seed + e)
+        done, start, rewards = False, True, []
+        while not done:
+            action, _ = controller.predict(obs, episode_start=start)
+            start = False
+            obs, reward, terminated, truncated, _ = env.step(action)
+            rewards.append(reward)
+            done = terminated or truncated
+        means.append(float(np.mean(rewards)))
+    return means
+
+
+def test_an_exported_controller_scores_the_runs_late_mean_in_a_gymnasium_loop(cartpole_run):
+    run, exported = cartpole_run
+    summary = json.loads((run / "summary.json").read_text())
+    late = float(np.mean(summary["episode_rewards"][30:]))
+    scores = _gym_loop(Controller.load(exported), "sim:CartPoleSwingUp-v0", 20)
+    assert abs(np.mean(scores) - late) <= 0.005, (np.mean(scores), late)
+
+
+def test_save_load_round_trip_gives_the_same_actions(cartpole_run, tmp_path):
+    run, exported = cartpole_run
+    a, b = Controller.load(run), Controller.load(exported)
+    b.save(tmp_path / "again.npz")
+    c = Controller.load(tmp_path / "again.npz")
+    rng = np.random.default_rng(3)
+    observations = np.column_stack([rng.uniform(-np.pi, np.pi, 200), rng.uniform(-8, 8, 200)])
+    for obs in observations:
+        u = a.act(obs)
+        np.testing.assert_array_equal(u, b.act(obs))
+        np.testing.assert_array_equal(u, c.act(obs))
+
+
+def test_evaluation_learns_nothing_and_changes_no_file(cartpole_run, capsys):
+    run, exported = cartpole_run
+    before = {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in run.iterdir() if p.is_file()}
+    assert main(["evaluate", str(run), "--episodes", "3", "--json"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result["episodes"] == 3 and len(result["rewards"]) == 3 and result["success_rate"] == 1.0
+    lo, hi = result["interval95"]
+    assert lo <= result["mean_reward"] <= hi
+    after = {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in run.iterdir() if p.is_file()}
+    assert before == after
+    controller = Controller.load(exported)
+    knowledge = copy.deepcopy(controller.knowledge)
+    for _ in range(2):
+        controller.run_episode()
+    assert controller.knowledge["observed"].observed == knowledge["observed"].observed
+    assert controller.knowledge["model"] == knowledge["model"] and controller.knowledge["space"] == knowledge["space"]
+
+
+def test_the_controller_reproduces_the_learners_next_episode():
+    """Same knowledge, same generator state, same plant: the frozen controller's episode is the learner's."""
+    for domain, episodes in (("pendulum", 8), ("cartpole", 14)):
+        learner = Learner(get_task(domain), LearnerSettings(seed=2))
+        for _ in range(episodes):
+            learner.run_episode()
+        controller = Controller.from_learner(learner, {"domain": domain, "plant": {}})
+        result, _ = controller.run_episode(rng=copy.deepcopy(learner.rng), deterministic=False)
+        assert result.reward == learner.run_episode().reward, domain
+
+
+def test_predict_takes_a_batch_and_episode_starts_per_environment(cartpole_run):
+    _, exported = cartpole_run
+    controller, single = Controller.load(exported), Controller.load(exported)
+    obs = np.array([[-np.pi, 0.0], [-np.pi, 0.0]])
+    actions, state = controller.predict(obs, episode_start=np.array([True, True]))
+    assert actions.shape == (2, 1) and actions.dtype == np.float32 and state is None
+    np.testing.assert_array_equal(actions[0], single.predict(obs[0], episode_start=True)[0])
+    with pytest.raises(InputError, match="takes 2"):
+        controller.predict(np.zeros(4))
+
+
+def test_a_controller_file_loads_in_a_fresh_process(cartpole_run):
+    _, exported = cartpole_run
+    code = (f"import numpy as np; from qreason import Controller; c = Controller.load({str(exported)!r}); "
+            "print(float(c.act(np.array([-np.pi, 0.0]))[0]))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert float(out.stdout) == float(Controller.load(exported).act(np.array([-np.pi, 0.0]))[0])
+
+
+def test_export_and_evaluate_refuse_bad_input_in_one_line(cartpole_run, tmp_path, capsys):
+    run, exported = cartpole_run
+    cases = [
+        (["export", str(tmp_path / "none"), "--out", str(tmp_path / "c.npz")], "neither a run folder"),
+        (["export", str(run), "--out", str(tmp_path / "missing" / "c.npz")], "does not exist"),
+        (["evaluate", str(run / "summary.json")], "not a readable qreason state file"),
+        (["evaluate", str(run / "checkpoint.npz")], "not a controller"),
+        (["evaluate", str(exported), "--episodes", "0"], "--episodes must be >= 1"),
+        (["evaluate", str(exported), "--domain", "pendulum"], "act in a domain like it"),
+    ]
+    for argv, message in cases:
+        assert main(argv) == 2, argv
+        err = capsys.readouterr().err.strip()
+        assert message in err and "\n" not in err, (argv, err)
+    assert not (tmp_path / "c.npz").exists()
+
+
+def test_a_pendulum_controller_in_a_plain_gymnasium_loop_is_the_evaluated_one(tmp_path):
+    """Pendulum-v1 raw observations (cos, sin, speed) are mapped by the description's expressions: the
+    plain loop on the start `qreason evaluate` draws gives exactly its episode."""
+    learner = Learner(get_task("pendulum"), LearnerSettings(seed=1))
+    for _ in range(8):
+        learner.run_episode()
+    Controller.from_learner(learner, {"domain": "pendulum", "plant": {}}).save(tmp_path / "p.npz")
+    controller = Controller.load(tmp_path / "p.npz")
+    for k in range(3):
+        evaluated, trace = controller.run_episode(rng=np.random.default_rng(k))
+        env = gym.make("Pendulum-v1")
+        rng = np.random.default_rng(k)
+        obs, _ = env.reset(seed=int(rng.integers(0, 2**31 - 1)))
+        controller.rng = rng  # where no plan exists, the same random control as the evaluation's
+        rewards, done, start = [], False, True
+        while not done:
+            action, _ = controller.predict(obs, episode_start=start)
+            start = False
+            obs, reward, terminated, truncated, _ = env.step(action)
+            rewards.append(reward)
+            done = terminated or truncated
+        assert len(rewards) == len(trace.rewards) == 200
+        assert evaluated.gym_return == pytest.approx(sum(rewards), abs=1e-9)
+        assert evaluated.reward == pytest.approx(float(np.mean(rewards)), abs=1e-12)
