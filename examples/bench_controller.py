@@ -25,6 +25,7 @@ import numpy as np
 import sim  # noqa: F401  (registers sim:CartPoleSwingUp-v0)
 from qreason import Controller
 from qreason.cli.evaluate import interval95
+from qreason.description import domain_settings
 from qreason.domains import get_task
 from qreason.learner import Learner, LearnerSettings
 
@@ -33,7 +34,8 @@ ENVS = {"cartpole": "sim:CartPoleSwingUp-v0", "pendulum": "Pendulum-v1"}
 
 def one_seed(domain: str, seed: int, episodes: int, evaluations: int) -> dict:
     """Train, export, load, and run the gymnasium loop for one seed."""
-    learner = Learner(get_task(domain), LearnerSettings(seed=seed))
+    task = get_task(domain)
+    learner = Learner(task, domain_settings(task, LearnerSettings(seed=seed)))  # the description's settings, as train
     for _ in range(episodes):
         learner.run_episode()
     rewards = [s.reward for s in learner.summaries]

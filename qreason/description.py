@@ -58,6 +58,8 @@ class DescribedTask(Task):
     :param settings: ``{"learner": {...}, "execution": {...}}``: fields of
         :class:`~qreason.records.LearnerSettings` and :class:`~qreason.records.ExecutionSettings`.
     :param source: the description file it was read from (``None``: built in Python).
+    :param reference: a reference trajectory file drawn beside learned episodes (``[reference]``;
+        ``None`` on a plant changed by ``--plant``, which the reference was not computed for).
     :param observe: the description's expressions that map a plant observation to the variables
         (``None``: the plant reports the variables); a :class:`~qreason.controller.Controller`
         applies them to the raw observations of the environment it is given.
@@ -66,6 +68,7 @@ class DescribedTask(Task):
     settings: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
     source: str | None = None
     observe: tuple[Expression, ...] | None = None
+    reference: str | None = None
 
 
 @dataclass(frozen=True)
@@ -79,6 +82,7 @@ class DomainDescription:
     :param settings: the ``[learner]`` and ``[execution]`` tables.
     :param source: the file it was read from.
     :param summary: the one-line ``description``.
+    :param reference: ``[reference] file``, resolved against the description's folder.
     """
 
     domain: Domain
@@ -88,6 +92,7 @@ class DomainDescription:
     settings: Mapping[str, Mapping[str, Any]]
     source: str | None = None
     summary: str = ""
+    reference: str | None = None
 
     def plant_kwargs(self, overrides: Mapping[str, Any] | None = None) -> dict[str, Any]:
         """The plant's keyword arguments: ``[plant] kwargs`` updated by ``overrides``."""
@@ -147,7 +152,8 @@ class DomainDescription:
                 render = functools.partial(render, **kwargs)
         return DescribedTask(
             domain=domain, make_plant=functools.partial(self.make_plant, dict(overrides or {})),
-            settings=self.settings, source=self.source, render=render, observe=self.observe, **fields,
+            settings=self.settings, source=self.source, render=render, observe=self.observe,
+            reference=None if overrides else self.reference, **fields,
         )
 
     @property

@@ -68,6 +68,8 @@ Schema (numbers may be written as constant expressions: ``"-pi"``, ``"radians(2)
     discover_landmarks = false
     [execution]                    # optional: ExecutionSettings fields this domain fixes
     stuck_s = 1.0
+    [reference]                    # optional: a trajectory drawn beside learned episodes
+    file = "cartpole-reference.json"   # next to this file (`qreason bound --out DIR` writes one)
 
 A circular topology is used *for measuring only* (the success criterion takes the short way
 round); the learner discovers circularity from the traces. ``[learner]`` and ``[execution]``
@@ -174,7 +176,7 @@ def parse_description(data: Mapping[str, Any], source: str | None = None) -> Dom
     :raises InputError: the first problem, naming the field.
     """
     _check_keys(data, ("name", "description", "dt_s", "episode_steps", "plant", "variables", "controls", "induce",
-                       "experiment", "initial", "goal", "success", "learner", "execution"), "")
+                       "experiment", "initial", "goal", "success", "learner", "execution", "reference"), "")
     name = data.get("name")
     if not isinstance(name, str) or not re.fullmatch(r"[\w-]+", name):
         raise InputError(f"name: expected a short name of letters, digits, '_' and '-', got {name!r}")
@@ -268,7 +270,21 @@ def parse_description(data: Mapping[str, Any], source: str | None = None) -> Dom
     summary = data.get("description", "")
     if not isinstance(summary, str):
         raise InputError(f"description: expected one line of text, got {summary!r}")
-    return DomainDescription(domain, observe, plant, task_fields, _settings(data), source, summary.strip())
+    return DomainDescription(domain, observe, plant, task_fields, _settings(data), source, summary.strip(),
+                             reference=_reference(data, source))
+
+
+def _reference(data: Mapping[str, Any], source: str | None) -> str | None:
+    """``[reference] file``: a reference trajectory's path, relative to the description's folder."""
+    table = _table(data, "reference", "")
+    _check_keys(table, ("file",), "reference.")
+    if not table:
+        return None
+    file = table.get("file")
+    if not isinstance(file, str) or not file.endswith(".json"):
+        raise InputError(f"reference.file: expected the name of a reference .json file (`qreason bound --out DIR` "
+                         f"writes DIR/reference.json), got {file!r}")
+    return str(Path(source).parent / file) if source else file
 
 
 def _controls(raw: Any) -> tuple[ControlVariable, ...]:

@@ -11,10 +11,12 @@ from __future__ import annotations
 
 import itertools
 from dataclasses import dataclass, field
+from typing import Any
 
 from qreason.abstraction import executed_path
 from qreason.errors import InputError
 from qreason.learner import Learner
+from qreason.phrasing import Phase, legend, phases
 from qreason.plans import Plan, PlanStep
 
 __all__ = ["Explanation", "explain", "path_taken"]
@@ -31,6 +33,10 @@ class Explanation:
     :param returns: overshoot state -> the shortest plan back to the goal (``None``: no plan).
     :param landmarks: the discovered switching landmarks, each with why it exists.
     :param origin: for a run started with ``--init-from``, where its knowledge came from.
+    :param phases: the path in control terms (:func:`qreason.phrasing.phases`).
+    :param return_phases: the same for every way back.
+    :param legend: how to read the notation.
+    :param goal: the goal state's name.
     """
 
     model_text: str
@@ -40,6 +46,31 @@ class Explanation:
     returns: dict[str, Plan | None] = field(default_factory=dict)
     landmarks: list[str] = field(default_factory=list)
     origin: list[str] = field(default_factory=list)
+    phases: list[Phase] = field(default_factory=list)
+    return_phases: dict[str, list[Phase]] = field(default_factory=dict)
+    legend: list[str] = field(default_factory=list)
+    goal: str = ""
+
+    def to_dict(self) -> dict[str, Any]:
+        """The explanation as plain data (``qreason explain --format json``; schema in the README)."""
+        def plan(p: Plan | None) -> dict[str, Any] | None:
+            return None if p is None else {**p.to_dict(), "text": p.text()}
+
+        return {
+            "model": self.model_text.splitlines(),
+            "goal": self.goal,
+            "episode": self.episode,
+            "plan": plan(self.path),
+            "phases": [ph.to_dict() for ph in self.phases],
+            "chosen": [{"plan": text, "outcome": outcome, "failed": list(failed) if failed else None}
+                       for text, outcome, failed in self.chosen],
+            "returns": [{"from": state, "plan": plan(p),
+                         "phases": [ph.to_dict() for ph in self.return_phases.get(state, [])]}
+                        for state, p in sorted(self.returns.items())],
+            "landmarks": list(self.landmarks),
+            "transferred": list(self.origin),
+            "legend": list(self.legend),
+        }
 
     def text(self) -> str:
         """The explanation as plain text."""
@@ -51,6 +82,9 @@ class Explanation:
         if self.path is not None:
             lines += ["", f"The plan the controller follows (episode {self.episode}, as executed):",
                       "  " + self.path.text()]
+            if self.phases:
+                lines += ["", "In control terms:"]
+                lines += [f"  {i}. {ph.text()}" for i, ph in enumerate(self.phases, 1)]
             lines += ["", "The plans it chose in that episode, in order:"]
             for text, outcome, failed in self.chosen:
                 why = f" (failed at {failed[0]} -> {failed[1]})" if failed else ""
@@ -61,7 +95,10 @@ class Explanation:
             lines += ["", "After an overshoot, the way back to the goal:"]
             for state, plan in sorted(self.returns.items()):
                 lines.append(f"  from {state}: {plan.text() if plan is not None else 'no plan'}")
-        lines += ["", "Steps marked ~> rest on a hypothesis of continuity that no observation has confirmed yet."]
+                if self.return_phases.get(state):
+                    lines.append("    " + "; then ".join(ph.text() for ph in self.return_phases[state]))
+        if self.legend:
+            lines += ["", "How to read this:", *("  " + text for text in self.legend)]
         return "\n".join(lines) + "\n"
 
 
@@ -116,7 +153,15 @@ def explain(learner: Learner, depth: int | None = None) -> Explanation:
         plans = planner.plans(name, goal_state.name, depth)
         returns[name] = plans[0] if plans else None
     landmarks = [sw.reason(domain.variable(sw.variable).unit) for sw in learner.switches]
-    return Explanation(learner.model.to_text(), path, episode, chosen, returns, landmarks, _origin(learner))
+    execution = learner.execution
+    space = learner.space
+    goal = goal_state.name
+    return Explanation(
+        learner.model.to_text(), path, episode, chosen, returns, landmarks, _origin(learner),
+        phases=phases(path, space, domain, execution, goal) if path is not None else [],
+        return_phases={s: phases(p, space, domain, execution, goal) for s, p in returns.items() if p is not None},
+        legend=legend(space, domain, execution), goal=goal,
+    )
 
 
 def _origin(learner: Learner) -> list[str]:

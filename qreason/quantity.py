@@ -28,7 +28,7 @@ import numpy as np
 
 from qreason.errors import InputError
 
-__all__ = ["QValue", "QuantitySpace", "display_scale", "dedupe", "SAME"]
+__all__ = ["QValue", "QuantitySpace", "display_scale", "display_unit", "show_value", "dedupe", "SAME"]
 
 SAME = 1e-9  # landmarks closer than this (internal units) are one landmark
 
@@ -39,6 +39,17 @@ def display_scale(unit: str) -> float:
     :param unit: the variable's unit.
     """
     return 180.0 / math.pi if unit == "rad" or unit.startswith("rad/") else 1.0
+
+
+def display_unit(unit: str) -> str:
+    """The unit numbers are shown in: ``deg`` for ``rad``, ``deg/s`` for ``rad/s``, else ``unit``."""
+    return "deg" + unit[3:] if display_scale(unit) != 1.0 else unit
+
+
+def show_value(x: float, unit: str, decimals: int = 2) -> str:
+    """``x`` (internal units) as every explanation shows a number: display units, ``decimals`` decimals
+    with trailing zeros dropped (the state names' rounding), and the unit: ``-165.8 deg``."""
+    return f"{_fmt(x * display_scale(unit), decimals)} {display_unit(unit)}".rstrip()
 
 
 def _fmt(x: float, decimals: int = 2) -> str:

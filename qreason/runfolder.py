@@ -16,8 +16,10 @@ At the end (and at every checkpoint, cheaply) the folder holds:
   ``steps``); ``true_observations`` beside the observed ones where the plant's sensors are noisy;
 * ``transfer.json`` (a run started with ``--init-from``): what the transfer kept and changed,
   see :func:`qreason.transfer.transfer_report`;
-* ``learning_curve.png`` and ``episode_last.png`` (a strip of the final episode, when the task
-  can draw itself).
+* ``learning_curve.png``; ``episode_last.png``, the final episode against time (every variable
+  and control, units on every axis, the description's ``[reference]`` trajectory, e.g. the
+  optimal-control bound, dashed beside it); ``episode_strip.png``, a strip of its frames when the
+  task can draw itself.
 """
 
 from __future__ import annotations
@@ -133,9 +135,19 @@ def _figures(learner: Learner, folder: Path) -> None:
         from qreason.plots.model import plot_model
 
         plot_model(learner.induction, folder / "model.png")
+    if learner.traces:
+        from qreason.plots.episode import plot_episode
+        from qreason.reference import task_reference
+
+        last, summary = learner.traces[-1], learner.summaries[-1]
+        plot_episode(last.measured, last.controls, learner.task.domain, folder / "episode_last.png",
+                     reference=task_reference(learner.task), reward=summary.reward,
+                     wrapped=learner.task.measure_wrapped,
+                     title=f"{learner.task.name}, seed {learner.settings.seed}: episode {summary.episode} "
+                     f"({summary.kind}{', balanced' if summary.balanced else ''})")
     render = learner.task.render
     if render is not None and learner.traces:
         obs = learner.traces[-1].observations
         picks = np.linspace(0, len(obs) - 1, 10).astype(int)
         dt = learner.task.domain.dt_s
-        plot_episode_strip([render(obs[i]) for i in picks], [i * dt for i in picks], folder / "episode_last.png")
+        plot_episode_strip([render(obs[i]) for i in picks], [i * dt for i in picks], folder / "episode_strip.png")

@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 from qreason.defaults import SWITCH_TOLERANCE
 from qreason.domain import Domain
 from qreason.errors import InputError
+from qreason.quantity import show_value
 from qreason.records import EpisodeTrace, PlanRecord
 from qreason.statespace import StateSpace
 
@@ -150,10 +151,8 @@ class SwitchingLandmark:
 
     def reason(self, unit: str = "") -> str:
         """Why the landmark exists, in words."""
-        import math
-
         def show(x: float) -> str:
-            return f"{math.degrees(x):.1f} deg" if unit == "rad" else f"{x:.4g} {unit}".rstrip()
+            return show_value(x, unit)
 
         trials = self.tuner.tuning_trials
         state = (f"tuned in {trials} {'episode' if trials == 1 else 'episodes'}" if self.tuner.converged
@@ -162,7 +161,7 @@ class SwitchingLandmark:
             f"switch at {self.variable} = {show(self.value)}: a landmark discovered where "
             f"{self.failed[0]} -> {self.failed[1]} failed, the motion turning at {show(self.turn)} "
             f"short of {show(self.aimed)}; the plan that then worked pushes until here and brakes. "
-            f"Switching later (towards {show(self.far_end)}) the swing-up fails; {state}."
+            f"Switching later (towards {show(self.far_end)}) the plan fails; {state}."
         )
 
 

@@ -15,6 +15,7 @@ import pytest
 import sim  # noqa: F401  (registers sim:CartPoleSwingUp-v0)
 from qreason import Controller
 from qreason.cli import main
+from qreason.description import domain_settings
 from qreason.domains import get_task
 from qreason.errors import InputError
 from qreason.learner import Learner, LearnerSettings
@@ -88,7 +89,8 @@ def test_evaluation_learns_nothing_and_changes_no_file(cartpole_run, capsys):
 def test_the_controller_reproduces_the_learners_next_episode():
     """Same knowledge, same generator state, same plant: the frozen controller's episode is the learner's."""
     for domain, episodes in (("pendulum", 8), ("cartpole", 14)):
-        learner = Learner(get_task(domain), LearnerSettings(seed=2))
+        task = get_task(domain)
+        learner = Learner(task, domain_settings(task, LearnerSettings(seed=2)))
         for _ in range(episodes):
             learner.run_episode()
         controller = Controller.from_learner(learner, {"domain": domain, "plant": {}})
@@ -135,7 +137,8 @@ def test_export_and_evaluate_refuse_bad_input_in_one_line(cartpole_run, tmp_path
 def test_a_pendulum_controller_in_a_plain_gymnasium_loop_is_the_evaluated_one(tmp_path):
     """Pendulum-v1 raw observations (cos, sin, speed) are mapped by the description's expressions: the
     plain loop on the start `qreason evaluate` draws gives exactly its episode."""
-    learner = Learner(get_task("pendulum"), LearnerSettings(seed=1))
+    task = get_task("pendulum")
+    learner = Learner(task, domain_settings(task, LearnerSettings(seed=1)))
     for _ in range(8):
         learner.run_episode()
     Controller.from_learner(learner, {"domain": "pendulum", "plant": {}}).save(tmp_path / "p.npz")

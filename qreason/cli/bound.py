@@ -94,6 +94,7 @@ def run(args: argparse.Namespace) -> int:
     out = ensure_dir(args.out)
 
     from qreason.plots.bound import plot_bound
+    from qreason.reference import Reference
     from sim.bound import StartResult, optimal_bound
 
     print(f"solving the swing-up from {n_starts} initial guesses (IPOPT, tol 1e-12); the best is kept")
@@ -117,8 +118,11 @@ def run(args: argparse.Namespace) -> int:
     print(f"replay check: simulator {result.replay_reward:.6f} vs solver {result.bound:.6f} "
           f"(difference {result.replay_error:.1e}, tolerance {REPLAY_TOLERANCE:g}): {'ok' if passed else 'FAILED'}")
     json_path = atomic_write_json(Path(out) / "bound.json", result.to_json())
+    reference = Reference("optimal-control bound", result.bound, params.dt_s,
+                          {"theta": result.theta_rad, "theta_dot": result.theta_dot_rad_s}, {"F": result.forces_n})
+    atomic_write_json(Path(out) / "reference.json", reference.to_json())  # for [reference] file / --reference
     png_path = plot_bound(result, Path(out) / "bound.png")
-    print(f"wrote {json_path} and {png_path}")
+    print(f"wrote {json_path}, {Path(out) / 'reference.json'} (the trajectory for figures) and {png_path}")
     if not passed:
         print("qreason bound: error: the simulator does not reproduce the solver's reward", file=sys.stderr)
         return 1

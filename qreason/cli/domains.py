@@ -55,8 +55,20 @@ def check(name_or_path: str) -> str:
     if callable(close):
         close()
     values = ", ".join(f"{n} = {x:.4g}" for n, x in zip(domain.names, first.tolist(), strict=True))
+    shown = ""
+    reference = getattr(task, "reference", None)
+    if reference:
+        from qreason.reference import load_reference
+
+        ref = load_reference(reference)
+        unknown = [n for n in [*ref.variables, *ref.controls]
+                   if n not in domain.names and n not in [c.name for c in domain.controls]]
+        if unknown:
+            raise InputError(f"reference {reference}: {', '.join(unknown)} is not a variable or control "
+                             "of the description")
+        shown = f"; reference: {ref.label}"
     return (f"ok: {task.name}: {len(domain.names)} variables, {len(domain.controls)} control(s), "
-            f"{task.episode_steps} steps of {domain.dt_s:g} s; the plant starts at {values}")
+            f"{task.episode_steps} steps of {domain.dt_s:g} s; the plant starts at {values}{shown}")
 
 
 def run(args: argparse.Namespace) -> int:

@@ -5,27 +5,29 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from qreason.io import atomic_savefig  # noqa: E402
+from qreason.io import atomic_savefig
 
 __all__ = ["plot_figure5"]
 
-_COLOURS = {"qualitative": "tab:red", "qualitative-plain": "tab:orange", "observed-only": "tab:purple",
-            "ddpg": "tab:blue"}
+_COLOURS = {
+    "qualitative": "tab:red",
+    "qualitative-plain": "tab:orange",
+    "observed-only": "tab:purple",
+    "ddpg": "tab:blue",
+}
 
 
-def plot_figure5(curves: dict[str, np.ndarray], path: str | os.PathLike[str], bound: float | None = None) -> Path:
+def figure5_figure(curves: dict[str, np.ndarray], bound: float | None = None) -> Figure:
     """Draw each algorithm's mean curve (runs x episodes) with its 95% interval, and the bound.
 
     :param curves: algorithm -> episode rewards, one row per run.
     :param bound: the optimal-control bound (a dashed line), if known.
     """
-    fig, ax = plt.subplots(figsize=(8, 4.5))
+    fig = Figure(figsize=(8, 4.5))
+    ax = fig.subplots()
     for algo, rows in curves.items():
         mean = rows.mean(axis=0)
         half = 1.96 * rows.std(axis=0, ddof=1) / np.sqrt(rows.shape[0]) if rows.shape[0] > 1 else 0 * mean
@@ -41,7 +43,9 @@ def plot_figure5(curves: dict[str, np.ndarray], path: str | os.PathLike[str], bo
     ax.grid(alpha=0.3)
     ax.legend(loc="lower right", fontsize=8)
     fig.tight_layout()
-    try:
-        return atomic_savefig(fig, path, dpi=110)
-    finally:
-        plt.close(fig)
+    return fig
+
+
+def plot_figure5(curves: dict[str, np.ndarray], path: str | os.PathLike[str], bound: float | None = None) -> Path:
+    """Draw :func:`figure5_figure` to ``path`` (atomically; the format from the suffix)."""
+    return atomic_savefig(figure5_figure(curves, bound), path, dpi=110)

@@ -7,13 +7,10 @@ import os
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-import matplotlib
+import numpy as np
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from qreason.io import atomic_savefig  # noqa: E402
+from qreason.io import atomic_savefig
 
 if TYPE_CHECKING:
     from sim.bound import BoundResult
@@ -33,33 +30,40 @@ def _break_times(time_s: np.ndarray, theta_deg: np.ndarray) -> np.ndarray:
     return np.insert(np.asarray(time_s, dtype=float), jumps + 1, np.nan)
 
 
-def plot_bound(result: BoundResult, path: str | os.PathLike[str]) -> Path:
-    """Draw the optimal trajectory to ``path``: three panels against time.
+def bound_figure(result: BoundResult) -> Figure:
+    """The optimal trajectory: three panels against time.
 
     Top: ``theta`` (deg, wrapped) of the solver and of the simulator's replay of the same forces,
     the upright band and the swing-up time. Middle: ``theta_dot`` (deg/s) with the speed limit.
     Bottom: the force (N) as a step function with the force limit.
 
     :param result: the bound from :func:`sim.bound.optimal_bound`.
-    :param path: the image file (format from the suffix).
     """
     params = result.params
     t = result.time_s
     band = result.upright_tolerance_deg
-    fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
+    fig = Figure(figsize=(8, 7))
+    axes = fig.subplots(3, 1, sharex=True)
 
     ax = axes[0]
-    for theta, style in ((result.theta_rad, {"color": "tab:blue", "lw": 1.4, "label": "solver"}),
-                         (result.replay_theta_rad, {"color": "black", "lw": 0.9, "ls": "--",
-                                                    "label": "simulator replay"})):
+    for theta, style in (
+        (result.theta_rad, {"color": "tab:blue", "lw": 1.4, "label": "solver"}),
+        (result.replay_theta_rad, {"color": "black", "lw": 0.9, "ls": "--", "label": "simulator replay"}),
+    ):
         deg = np.degrees(theta)
         ax.plot(_break_times(t, deg), _break_wraps(deg), **style)
     ax.axhspan(-band, band, color="tab:green", alpha=0.12, label=f"|theta| <= {band:g} deg")
     if result.swing_up_time_s is not None:
         for a in axes:
             a.axvline(result.swing_up_time_s, color="tab:green", lw=0.9, ls=":")
-        ax.annotate(f"upright from {result.swing_up_time_s:.2f} s", (result.swing_up_time_s, 100),
-                    xytext=(6, 0), textcoords="offset points", fontsize=9, color="tab:green")
+        ax.annotate(
+            f"upright from {result.swing_up_time_s:.2f} s",
+            (result.swing_up_time_s, 100),
+            xytext=(6, 0),
+            textcoords="offset points",
+            fontsize=9,
+            color="tab:green",
+        )
     ax.set_ylabel("theta [deg]")
     ax.set_ylim(-185, 185)
     ax.set_yticks([-180, -90, 0, 90, 180])
@@ -83,10 +87,15 @@ def plot_bound(result: BoundResult, path: str | os.PathLike[str]) -> Path:
     ax.grid(alpha=0.3)
 
     plural = "s" if len(result.starts) != 1 else ""
-    axes[0].set_title(f"optimal swing-up: episode reward {result.bound:.4f} "
-                      f"(best of {len(result.starts)} start{plural}; replay {result.replay_reward:.4f})", fontsize=10)
+    axes[0].set_title(
+        f"optimal swing-up: episode reward {result.bound:.4f} "
+        f"(best of {len(result.starts)} start{plural}; replay {result.replay_reward:.4f})",
+        fontsize=10,
+    )
     fig.tight_layout()
-    try:
-        return atomic_savefig(fig, path, dpi=110)
-    finally:
-        plt.close(fig)
+    return fig
+
+
+def plot_bound(result: BoundResult, path: str | os.PathLike[str]) -> Path:
+    """Draw :func:`bound_figure` to ``path`` (atomically; the format from the suffix)."""
+    return atomic_savefig(bound_figure(result), path, dpi=110)

@@ -14,19 +14,14 @@ import os
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-import matplotlib
+import numpy as np
+from matplotlib.figure import Figure
+from matplotlib.patches import Patch, Rectangle
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.patches import Patch, Rectangle  # noqa: E402
-
-from qreason.io import atomic_savefig  # noqa: E402
-from qreason.model import QualitativeModel, VariableInfo  # noqa: E402
+from qreason.io import atomic_savefig
+from qreason.model import QualitativeModel, VariableInfo
 
 if TYPE_CHECKING:
-    from matplotlib.figure import Figure
-
     from qreason.regions import Induction
 
 __all__ = ["model_figure", "plot_model"]
@@ -81,7 +76,8 @@ def model_figure(induction: Induction) -> Figure:
     names = label_names(induction.classes)
     colour = {cons: _COLOURS[i % len(_COLOURS)] for i, cons in enumerate(induction.classes)}
 
-    fig, (top, bottom) = plt.subplots(2, 1, figsize=(8.0, 8.0), sharex=True)
+    fig = Figure(figsize=(8.0, 8.0))
+    top, bottom = fig.subplots(2, 1, sharex=True)
     unlabelled = induction.labels < 0
     top.scatter(xs[unlabelled], ys[unlabelled], s=4, c="lightgrey", label="no significant sign")
     for i, cons in enumerate(induction.classes):
@@ -131,13 +127,9 @@ def model_figure(induction: Induction) -> Figure:
 
 
 def plot_model(induction: Induction, path: str | os.PathLike[str]) -> Path:
-    """Draw :func:`model_figure` to ``path`` (atomically) and close the figure.
+    """Draw :func:`model_figure` to ``path`` (atomically).
 
     :param induction: the result of :func:`qreason.regions.induce_full`.
     :param path: the output file (``model.png``).
     """
-    fig = model_figure(induction)
-    try:
-        return atomic_savefig(fig, path, dpi=120)
-    finally:
-        plt.close(fig)
+    return atomic_savefig(model_figure(induction), path, dpi=120)

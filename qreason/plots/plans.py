@@ -14,20 +14,16 @@ import os
 from collections.abc import Sequence
 from pathlib import Path
 
-import matplotlib
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-
-from qreason.io import atomic_savefig  # noqa: E402
-from qreason.plans import Plan, PlanStep  # noqa: E402
+from qreason.io import atomic_savefig
+from qreason.plans import Plan, PlanStep
 
 __all__ = ["plot_plans"]
 
 
-def _grid(
-    variables: Sequence[str], values: dict[str, list[str]]
-) -> tuple[dict[str, tuple[int, int]], list[str]]:
+def _grid(variables: Sequence[str], values: dict[str, list[str]]) -> tuple[dict[str, tuple[int, int]], list[str]]:
     """State name -> (column, row), and the row labels."""
     xs = values[variables[0]]
     rows = list(itertools.product(*(values[v] for v in variables[1:])))
@@ -38,9 +34,7 @@ def _grid(
     return where, ["/".join(rest) for rest in rows]
 
 
-def _arrow(
-    ax: plt.Axes, step: PlanStep, where: dict[str, tuple[int, int]], ncols: int, **style: object
-) -> None:
+def _arrow(ax: Axes, step: PlanStep, where: dict[str, tuple[int, int]], ncols: int, **style: object) -> None:
     (x0, y0), (x1, y1) = where[step.src], where[step.dst]
     props = {
         "arrowstyle": "-|>",
@@ -59,24 +53,23 @@ def _arrow(
     ax.annotate("", (x1, y1), (x1 - 0.5 * side, ym), arrowprops={**props, "shrinkA": 0})
 
 
-def plot_plans(
+def plans_figure(
     plans: Sequence[Plan],
     variables: Sequence[str],
     values: dict[str, list[str]],
-    path: str | os.PathLike[str],
     title: str = "",
-) -> Path:
-    """Draw ``plans`` over the state grid to ``path`` (format from the suffix).
+) -> Figure:
+    """``plans`` drawn over the state grid.
 
     :param plans: the plans, the one to emphasise first (canonical order: the shortest).
     :param variables: the variables in state-name order (the first one runs along x).
     :param values: per variable, its value names from the lowest up.
-    :param path: the image file to write.
     :param title: a title for the figure.
     """
     where, row_labels = _grid(variables, values)
     ncols, nrows = len(values[variables[0]]), len(row_labels)
-    fig, ax = plt.subplots(figsize=(max(6.0, 1.25 * ncols + 1.5), max(2.5, 1.3 * nrows + 1.2)))
+    fig = Figure(figsize=(max(6.0, 1.25 * ncols + 1.5), max(2.5, 1.3 * nrows + 1.2)))
+    ax = fig.subplots()
     ax.scatter([c for c, _ in where.values()], [r for _, r in where.values()], s=60, color="0.82", zorder=1)
     for plan in plans[1:]:
         for step in plan.steps:
@@ -128,7 +121,15 @@ def plot_plans(
     if title:
         ax.set_title(title, fontsize=10)
     fig.tight_layout()
-    try:
-        return atomic_savefig(fig, path, dpi=120)
-    finally:
-        plt.close(fig)
+    return fig
+
+
+def plot_plans(
+    plans: Sequence[Plan],
+    variables: Sequence[str],
+    values: dict[str, list[str]],
+    path: str | os.PathLike[str],
+    title: str = "",
+) -> Path:
+    """Draw :func:`plans_figure` to ``path`` (atomically; the format from the suffix)."""
+    return atomic_savefig(plans_figure(plans, variables, values, title), path, dpi=120)

@@ -5,33 +5,30 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from qreason.io import atomic_savefig  # noqa: E402
+from qreason.io import atomic_savefig
 
 __all__ = ["plot_trajectory"]
 
 
-def plot_trajectory(
+def trajectory_figure(
     time_s: np.ndarray,
     theta_rad: np.ndarray,
     theta_dot_rad_s: np.ndarray,
     force_n: np.ndarray,
-    path: str | os.PathLike[str],
     title: str = "",
-) -> Path:
-    """Draw three stacked panels (angle in degrees, angular speed in deg/s, force in N) to ``path``.
+) -> Figure:
+    """Three stacked panels: angle in degrees, angular speed in deg/s, force in N.
 
     :param time_s: times of the observed states (``T + 1`` values).
     :param theta_rad: observed angles (``T + 1``), wrapped to ``(-pi, pi]``.
     :param theta_dot_rad_s: observed angular speeds (``T + 1``).
     :param force_n: applied forces (``T``), drawn as a step function over each period.
     """
-    fig, axes = plt.subplots(3, 1, figsize=(8, 6.5), sharex=True)
+    fig = Figure(figsize=(8, 6.5))
+    axes = fig.subplots(3, 1, sharex=True)
     axes[0].plot(time_s, np.degrees(theta_rad), color="tab:blue", lw=1.2)
     axes[0].set_ylabel("theta [deg]")
     axes[0].set_ylim(-185, 185)
@@ -47,7 +44,16 @@ def plot_trajectory(
     if title:
         axes[0].set_title(title)
     fig.tight_layout()
-    try:
-        return atomic_savefig(fig, path, dpi=110)
-    finally:
-        plt.close(fig)
+    return fig
+
+
+def plot_trajectory(
+    time_s: np.ndarray,
+    theta_rad: np.ndarray,
+    theta_dot_rad_s: np.ndarray,
+    force_n: np.ndarray,
+    path: str | os.PathLike[str],
+    title: str = "",
+) -> Path:
+    """Draw :func:`trajectory_figure` to ``path`` (atomically; the format from the suffix)."""
+    return atomic_savefig(trajectory_figure(time_s, theta_rad, theta_dot_rad_s, force_n, title), path, dpi=110)

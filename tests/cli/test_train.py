@@ -27,7 +27,8 @@ def run_dir(tmp_path_factory):
 
 def test_run_folder_has_every_file(run_dir):
     for name in ("summary.json", "model.json", "model.txt", "model.lp", "model.png", "transitions.lp",
-                 "plans.jsonl", "trajectories.npz", "learning_curve.png", "episode_last.png", "checkpoint.npz"):
+                 "plans.jsonl", "trajectories.npz", "learning_curve.png", "episode_last.png", "episode_strip.png",
+                 "checkpoint.npz"):
         assert (run_dir / name).stat().st_size > 0, name
     summary = json.loads((run_dir / "summary.json").read_text())
     assert len(summary["episode_rewards"]) == len(summary["balanced"]) == 5
