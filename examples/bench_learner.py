@@ -6,6 +6,8 @@ Variants:
 * ``qreason``: the default loop (observed transitions + continuity hypotheses into the goal,
   uniform choice among the shortest plans, goal look-ahead, switching landmarks discovered where
   a plan turns short and tuned by bisection);
+* ``qreason-bangbang``: the default with the goal held bang-bang as before the smooth hold
+  (``ExecutionSettings(hold="bang-bang")``);
 * ``qreason-plain``: the same without landmark discovery (the loop of the executor issue);
 * ``qreason-uniform``: the plain loop with the plan chosen uniformly among all plans up to depth 12;
 * ``observed-only``: observed transitions only (nothing deduced: not the paper's method), a
@@ -26,7 +28,9 @@ ones that were.
 
 Columns: runs that balanced by episode 10; first balanced episode (median / worst; experimentation
 episodes included); mean episode reward of the second half of the episodes (51-100 for 100) and
-the share of those episodes balanced; median CPU time of a planned episode (one process, so load
+the share of those episodes balanced; over the steps of those episodes with |theta| <= 15 deg, the
+sign changes of F per step (mean over runs) and the median |F| (median over runs); median CPU
+time of a planned episode (one process, so load
 from other jobs on the machine does not inflate it); CPU time of a whole run.
 """
 
@@ -41,6 +45,8 @@ from dataclasses import replace
 
 VARIANTS = {
     "qreason": {"transitions": "hypotheses", "plan_choice": "shortest", "landmarks": True},
+    "qreason-bangbang": {"transitions": "hypotheses", "plan_choice": "shortest", "landmarks": True,
+                         "hold": "bang-bang"},
     "qreason-plain": {"transitions": "hypotheses", "plan_choice": "shortest", "landmarks": False},
     "qreason-uniform": {"transitions": "hypotheses", "plan_choice": "uniform", "landmarks": False},
     "observed-only": {"transitions": "observed", "plan_choice": "uniform", "landmarks": False,
@@ -76,7 +82,8 @@ def one_run(variant: str, seed: int, episodes: int) -> dict:
     settings = LearnerSettings(seed=seed, transitions=cfg["transitions"], discover_landmarks=cfg["landmarks"],
                                switch_margin=cfg.get("margin", 0.0), max_experimentation=cfg.get("max_experimentation"),
                                alternate_experiments=cfg.get("alternate", True))
-    settings = replace(settings, execution=replace(settings.execution, plan_choice=cfg["plan_choice"]))
+    settings = replace(settings, execution=replace(settings.execution, plan_choice=cfg["plan_choice"],
+                                                   hold=cfg.get("hold", "smooth")))
     plant = cfg.get("plant")
     learner = Learner(get_task("cartpole", plant), settings)
     start = time.process_time()
@@ -95,15 +102,34 @@ def one_run(variant: str, seed: int, episodes: int) -> dict:
         "run_s": time.process_time() - start,
         "switch": [sw.value for sw in learner.switches],
         "tuning_episodes": [sw.tuner.tuning_trials for sw in learner.switches],
+        **hold_measures(learner.traces[episodes // 2 :]),
     }
+
+
+def hold_measures(traces: list) -> dict:
+    """Sign changes of F per balanced step and the median |F| while balanced (|theta| <= 15 deg)."""
+    import numpy as np
+
+    changes = steps = 0
+    forces = []
+    for trace in traces:
+        theta = np.angle(np.exp(1j * trace.measured[:-1, 0]))
+        force = trace.controls[:, 0]
+        inside = np.abs(theta) <= np.radians(15.0)
+        steps += int(inside.sum())
+        forces.extend(np.abs(force[inside]).tolist())
+        both = inside[1:] & inside[:-1]
+        changes += int(np.sum(both & (np.sign(force[1:]) * np.sign(force[:-1]) < 0)))
+    return {"sign_changes_per_balanced_step": changes / steps if steps else None,
+            "median_abs_force_balanced_n": float(np.median(forces)) if forces else None}
 
 
 def table(results: list[dict], episodes: int) -> list[str]:
     """The Markdown rows."""
     rows = [
         "| variant | runs | balanced by ep. 10 | first balanced (median / worst) | late mean reward | late balanced "
-        "| median planned episode (CPU) | run (CPU) |",
-        "|---|---|---|---|---|---|---|---|",
+        "| F sign changes per balanced step | median abs F balanced | median planned episode (CPU) | run (CPU) |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     late_from = episodes // 2
     for variant in VARIANTS:
@@ -118,9 +144,13 @@ def table(results: list[dict], episodes: int) -> list[str]:
         late = [x for r in runs for x in r["rewards"][late_from:]]
         late_bal = [x for r in runs for x in r["balanced"][late_from:]]
         planned_s = [t for r in runs for t, k in zip(r["episode_s"], r["kinds"], strict=True) if k == "planned"]
+        changes = [c for r in runs if (c := r.get("sign_changes_per_balanced_step")) is not None]
+        forces = [f for r in runs if (f := r.get("median_abs_force_balanced_n")) is not None]
+        hold = (f"{statistics.mean(changes):.3f} | {statistics.median(forces):.1f} N" if changes and forces
+                else "- | -")
         rows.append(
             f"| {variant} | {len(runs)} | {by10}/{len(runs)} | {median_first} / {worst} | "
-            f"{statistics.mean(late):.3f} | {100 * sum(late_bal) / len(late_bal):.0f}% | "
+            f"{statistics.mean(late):.3f} | {100 * sum(late_bal) / len(late_bal):.0f}% | {hold} | "
             f"{1e3 * statistics.median(planned_s):.0f} ms | {statistics.mean(r['run_s'] for r in runs):.1f} s |"
         )
     return rows

@@ -154,6 +154,22 @@ class AccelerationField:
             cache[direction] = table
         return table
 
+    def smooth_line(self, position: float) -> tuple[float, float]:
+        """``(b0, b1)`` interpolated linearly between the centres of the two nearest bins.
+
+        The bin lines jump at the bin edges; a control computed from them would jump too (and
+        chatter about an edge that lies at a goal value). Between bin centres it does not.
+        """
+        z = (position - self.low) / self.bin_width - 0.5
+        k = math.floor(z)
+        w = z - k
+        n = self.bins
+        if self.period is not None:
+            i, j = k % n, (k + 1) % n
+        else:
+            i, j = min(max(k, 0), n - 1), min(max(k + 1, 0), n - 1)
+        return ((1 - w) * self.b0[i] + w * self.b0[j], (1 - w) * self.b1[i] + w * self.b1[j])
+
     def control_for(self, position: float, acceleration: float) -> float:
         """The control that gives ``acceleration`` at ``position``, clipped to the control's range."""
         b0, b1 = self.line(position)

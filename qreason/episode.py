@@ -10,7 +10,10 @@ a *failed* transition, barred for the rest of the episode (``ExecutionSettings.b
 until the next step succeeds; soft negative evidence: bars are ignored when they leave no plan)
 and followed by a new plan from where the system is. At the goal the goal's own plan is to stay
 there: the executor holds it, correcting overshoots, until the state strays beyond the hold
-band, when a new plan is made (the paper's Figure 4).
+band, when a new plan is made (the paper's Figure 4). The hold is smooth by default
+(``ExecutionSettings.hold``, :meth:`~qreason.executor.Executor.hold`): the least control the
+acceleration field says brings position and speed to the goal together, where that lies within
+the control's limits; elsewhere (a fast arrival) the qualitative action at full scale brakes.
 
 >>> # trace = PlannedEpisode(task, space, model, planner, executor, ExecutionSettings(), rng).run()
 """
@@ -90,6 +93,12 @@ class PlannedEpisode:
         self.names = domain.names
         self.goal_name = space.locate([domain.goal[n] for n in self.names]).name
         self.hold = goal_hold(task)
+        bands = {v.name: v.band for v in domain.variables}
+        hold_time_s = getattr(executor, "hold_time_s", None)  # an executor without a smooth hold decides every step
+        self.hold_time_s = (hold_time_s(self.hold, bands, domain.dt_s)
+                            if settings.hold == "smooth" and hold_time_s is not None else None)
+        self.hold_integral = 0.0  # the integral of the held position's error over the hold so far
+        self.held_now = False  # whether the last control came from the smooth hold
         self.capture = settings.capture and bool(task.hold_exit)
         self.creeping = creeping_transitions(space) if settings.bar_creeping else set()
         assert settings.stuck_s is not None
@@ -230,7 +239,20 @@ class PlannedEpisode:
                 self.random_left = max(1, int(round(self.rng.uniform(lo_s, hi_s) / task.domain.dt_s)))
                 self.u = np.array([self.rng.uniform(c.low, c.high) for c in controls])
         goal = self._target()
-        if goal is not None:
+        held = None
+        if not self.holding:
+            self.hold_integral = 0.0
+        elif self.hold_time_s is not None:  # the goal reached: held smoothly where it can be
+            values = dict(zip(self.names, obs.tolist(), strict=True))
+            held = self.executor.hold(values, self.hold, self.hold_time_s, self.hold_integral)
+            if held is None:  # full scale now: no integral wound up meanwhile
+                self.hold_integral = 0.0
+            else:
+                self.hold_integral += self.executor.hold_error(values, self.hold) * task.domain.dt_s
+        self.held_now = held is not None
+        if held is not None:
+            self.u = np.array([held[c.name] for c in controls])
+        elif goal is not None:
             names = [c.name for c in controls]
             values = dict(zip(self.names, obs.tolist(), strict=True))
             decision = self.executor.decide(values, goal, _constraint_signs(self.model, values),
@@ -267,6 +289,10 @@ class PlannedEpisode:
         self.start(obs)
         for t in range(self.task.episode_steps):
             u = self.control()
+            if self.held_now:
+                if trace.held is None:
+                    trace.held = np.zeros(len(trace.rewards), dtype=bool)
+                trace.held[t] = True
             nxt, reward = plant.step(u)
             nxt = np.asarray(nxt, dtype=float)
             trace.controls[t], trace.rewards[t], trace.observations[t + 1] = u, reward, nxt

@@ -14,6 +14,7 @@ Nothing here knows what the variables mean; the learner builds the goals from th
 from __future__ import annotations
 
 import itertools
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
@@ -175,6 +176,66 @@ class Executor:
             out.append(Term(name, objective(v, target, time_to_velocity(self.fields[chain.position], x, v, target),
                                             cap)))
         return out
+
+    def hold_time_s(self, goal: StepGoal, bands: Mapping[str, float], dt_s: float) -> float | None:
+        """The time scale of a smooth hold of ``goal``: how long a full push needs to cross the goal's band.
+
+        ``sqrt(2 band / A)``, ``A`` the acceleration the field can give towards the goal either
+        way at the goal value, at least two control periods (a discrete loop stays stable).
+        ``None`` when the hold cannot be smooth: more than one control, not exactly one position
+        target, no field, or a goal the control cannot hold (``A <= 0``).
+        """
+        if len(self.controls) != 1 or len(goal.positions) != 1:
+            return None
+        (name, (target, _)), = goal.positions.items()
+        chain = self._chain_of.get(name)
+        if chain is None or chain.position not in self.fields:
+            return None
+        field_ = self.fields[chain.position]
+        reach = min(field_.reachable(target, +1), field_.reachable(target, -1))
+        band = bands.get(name, 0.0)
+        if not reach > 0 or not band > 0:
+            return None
+        return max(math.sqrt(2.0 * band / reach), 5.0 * dt_s)
+
+    def hold_error(self, values: Mapping[str, float], goal: StepGoal) -> float:
+        """The signed distance of the held position from its goal value, the short way (``x - target``)."""
+        (name, (target, _)), = goal.positions.items()
+        chain = self._chain_of[name]
+        dist, direction = chain.shortest(values[chain.position], target)
+        return -direction * dist
+
+    def hold(self, values: Mapping[str, float], goal: StepGoal, time_s: float,
+             integral: float = 0.0) -> dict[str, float] | None:
+        """The controls of a smooth hold: the field's control for a critically damped acceleration.
+
+        With ``e`` the signed distance to the goal position the shorter way (:meth:`hold_error`),
+        ``v`` the speed's distance to its goal value and ``I`` the integral of ``e`` over the hold
+        so far, the acceleration asked for is ``-(3 v / T + 3 e / T^2 + I / T^3)``: a triple pole
+        at ``-1/T`` (``T`` = ``time_s``), so position and speed settle on the goal without
+        overshoot in a few ``T``, and the integral takes out what the field's line gets wrong
+        there (a biased fit would otherwise leave the position resting off its goal). The control
+        is the one the field's line (interpolated between bins) says gives that acceleration: the
+        least control that does the job.
+
+        :param integral: ``I``, kept by the caller over the hold (in position units times seconds).
+
+        :returns: the controls, or ``None`` where the asked acceleration lies beyond the control's
+            limits (far from the goal, or arriving fast): there the qualitative action at full scale
+            (:meth:`decide`, whose time estimates brake in time) does better than a clipped one.
+        """
+        (name, _), = goal.positions.items()
+        chain = self._chain_of[name]
+        x, v = values[chain.position], values[chain.velocity]
+        error = self.hold_error(values, goal)
+        speed = v - goal.velocities.get(chain.velocity, 0.0)
+        wanted = -(3.0 * speed / time_s + 3.0 * error / time_s**2 + integral / time_s**3)
+        b0, b1 = self.fields[chain.position].smooth_line(x)
+        (control, tr), = self.controls.items()
+        if abs(b1) < 1e-12:
+            return None
+        u = (wanted - b0) / b1
+        return {control: u} if tr.low <= u <= tr.high else None
 
     def decide(
         self,

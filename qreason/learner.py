@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import logging
 import time
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from typing import Any
 
 import numpy as np
@@ -47,6 +47,9 @@ from qreason.transitions import TransitionTable
 __all__ = ["LearnerSettings", "EpisodeSummary", "Learner"]
 
 log = logging.getLogger(__name__)
+
+#: Samples per bin the smooth hold waits for around the goal (the acceleration field's own minimum).
+HOLD_SUPPORT_SAMPLES = 20
 
 
 class Learner:
@@ -175,9 +178,12 @@ class Learner:
             self._update_preferred()
             preferred = self.memory.plan_for_episode()
             used_preferred = preferred is not None
+            execution = self.settings.execution
+            if execution.hold == "smooth" and not self._hold_supported():
+                execution = replace(execution, hold="bang-bang")  # the full-scale hold teaches the field first
             trace = PlannedEpisode(
                 self.task, self.space, self.model, self._plans_source(), self.executor(),
-                self.settings.execution, self.rng, plant=self._plant, preferred=preferred,
+                execution, self.rng, plant=self._plant, preferred=preferred,
             ).run()
         self._feedback(trace)
         if trace.kind == "planned":
@@ -208,6 +214,35 @@ class Learner:
                                          lambda goal: self.planner().knowledge(goal).edges)
         else:
             self.memory.preferred = None
+
+    def _hold_supported(self) -> bool:
+        """Whether this run's own samples know the goal's neighbourhood well enough for a smooth hold.
+
+        The smooth hold asks the acceleration field for small controls at the goal; its samples are
+        left out of the field (closed-loop data). So it waits until this plant's samples within a
+        bin and a half of every goal position number three bins' worth and span at least half the
+        control's range: until then (the first planned episodes from scratch, the first one after a
+        transfer, whose field is the source's) the goal is held at full scale, and those samples
+        are what the field learns the goal's neighbourhood from.
+        """
+        if self.samples is None or not len(self.samples):
+            return False
+        domain = self.task.domain
+        control = domain.controls[0]
+        for chain in self.chains():
+            goal, field_ = domain.goal.get(chain.position), self.fields.get(chain.position)
+            if goal is None:
+                continue
+            if field_ is None:
+                return False
+            d = self.samples[chain.position] - goal
+            if chain.period is not None:
+                d = (d + chain.period / 2) % chain.period - chain.period / 2
+            near = np.abs(d) <= 1.5 * field_.bin_width
+            u = self.samples[control.name][near]
+            if near.sum() < 3 * HOLD_SUPPORT_SAMPLES or np.ptp(u) < 0.5 * (control.high - control.low):
+                return False
+        return True
 
     def _needs_more_experiments(self) -> bool:
         """Whether the model just induced from the experiments has a boundary the samples do not support."""
@@ -240,8 +275,8 @@ class Learner:
 
     def _samples_of(self, traces: list[EpisodeTrace], first: int) -> Samples:
         chains = self.chains()
-        parts = [episode_samples(self.task, tr, first + e, chains, self.settings.drop_switch_samples)
-                 for e, tr in enumerate(traces)]
+        parts = [_without_hold(episode_samples(self.task, tr, first + e, chains, self.settings.drop_switch_samples),
+                               tr) for e, tr in enumerate(traces)]
         return Samples({n: np.concatenate([p[n] for p in parts]) for n in parts[0].names})
 
     def refine(self) -> None:
@@ -373,3 +408,19 @@ class Learner:
     def execution(self) -> ExecutionSettings:
         """The execution settings with every time put in the domain's own time (:meth:`ExecutionSettings.resolved`)."""
         return self.settings.execution.resolved(self.task.domain.dt_s)
+
+
+def _without_hold(samples: Samples, trace: EpisodeTrace) -> Samples:
+    """``samples`` of ``trace`` without those of its smooth hold of the goal.
+
+    There the control is a smooth function of the state (closed-loop data, small controls at one
+    spot): it cannot tell the control's effect from the state's, so Padé would read constraints
+    into it and the acceleration field would be outweighed in its bins. A sample goes when the
+    step it is differenced at, or the one before, was held.
+    """
+    held = trace.held
+    if held is None or not len(samples):
+        return samples
+    step = np.clip(samples["step"].astype(int), 0, len(held) - 1)
+    keep = ~(held[step] | held[np.maximum(step - 1, 0)])
+    return Samples({n: samples[n][keep] for n in samples.names})

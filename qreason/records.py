@@ -20,7 +20,10 @@ import numpy as np
 from qreason.defaults import DEPTH, MAX_TIME_STEPS, STUCK_STEPS, SWITCH_TOLERANCE
 from qreason.errors import InputError
 
-__all__ = ["Pair", "TRANSITION_MODES", "ExecutionSettings", "LearnerSettings", "PlanRecord", "EpisodeTrace",
+#: How a reached goal is held (:attr:`ExecutionSettings.hold`).
+HOLDS = ("smooth", "bang-bang")
+
+__all__ = ["HOLDS", "Pair", "TRANSITION_MODES", "ExecutionSettings", "LearnerSettings", "PlanRecord", "EpisodeTrace",
            "EpisodeSummary"]
 
 #: A transition between two qualitative states, by their names: ``("-180/zero", "-180/pos")``.
@@ -53,6 +56,10 @@ class ExecutionSettings:
         stays inside the goal's hold band (the task's ``hold_exit``) counts as reaching the goal:
         a swing a little too fast is then held and braked back, instead of failing its last step
         and being re-planned (often the long way round). A swing that stops short is not captured.
+    :param hold: how the goal is held once reached: ``smooth`` (the control the acceleration
+        field says brings position and speed to the goal together, critically damped, saturating at
+        the limits: no full-scale chattering) or ``bang-bang`` (the qualitative action at full scale,
+        as the rest of the plan).
     """
 
     depth: int = DEPTH
@@ -64,8 +71,11 @@ class ExecutionSettings:
     bars_last: str = "episode"
     bar_creeping: bool = False
     capture: bool = True
+    hold: str = "smooth"
 
     def __post_init__(self) -> None:
+        if self.hold not in HOLDS:
+            raise InputError(f"hold must be one of {', '.join(HOLDS)}, got {self.hold!r}")
         if self.bars_last not in ("episode", "next_step"):
             raise InputError(f"bars_last must be episode or next_step, got {self.bars_last!r}")
         if self.plan_choice not in ("shortest", "uniform"):
@@ -196,6 +206,8 @@ class EpisodeTrace:
     :param true_observations: ``(T + 1, k)`` the true states, where the plant's observations are
         noisy and it reports the truth beside them (``None``: the observations are the truth).
         Performance is measured on them; the learner never sees them.
+    :param held: ``(T,)`` whether each step's control came from the smooth hold of the goal
+        (``None``: no step did); the acceleration field leaves those samples out.
     """
 
     controls: np.ndarray
@@ -206,6 +218,7 @@ class EpisodeTrace:
     kind: str = "planned"
     terminated: bool = False
     true_observations: np.ndarray | None = None
+    held: np.ndarray | None = None
 
     def end_at(self, steps: int) -> None:
         """The plant terminated the episode after ``steps`` steps: keep only those."""
@@ -213,6 +226,8 @@ class EpisodeTrace:
         self.observations = self.observations[: steps + 1]
         if self.true_observations is not None:
             self.true_observations = self.true_observations[: steps + 1]
+        if self.held is not None:
+            self.held = self.held[:steps]
         self.terminated = True
 
     @property

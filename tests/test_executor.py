@@ -96,3 +96,90 @@ def test_decision_records_terms_and_scores():
     assert d.terms[0].variable == "x" and d.terms[0].e < 0  # below the target: negative e
     assert d.scores[max(d.scores, key=d.scores.get)] > 0
     assert len(d.scores) == 3
+
+
+def test_smooth_hold_balances_an_unstable_equilibrium_without_chattering():
+    """An inverted pendulum near its top (a = 9 sin x + 5 u): held by the field's control for the
+    critically damped acceleration, it settles without a sign change of u once near, with little u."""
+
+    def accel(x, u):
+        return 9.0 * np.sin(x) + 5.0 * u
+
+    field_ = _field(accel, period=2 * math.pi, u=1.0)
+    ex = Executor([Chain("x", "v", "a", 2 * math.pi)], {"u": ControlTranslation(-1.0, 1.0)}, {"x": field_},
+                  {"v": 3.0})
+    goal = StepGoal(positions={"x": (0.0, 0)}, velocities={"v": 0.0})
+    band = math.radians(2)
+    t_hold = ex.hold_time_s(goal, {"x": band}, DT)
+    reach = min(field_.reachable(0.0, 1), field_.reachable(0.0, -1))
+    assert t_hold == pytest.approx(max(math.sqrt(2 * band / reach), 2 * DT))
+    x, v, us = 0.15, -0.4, []
+    for _ in range(300):
+        held = ex.hold({"x": x, "v": v}, goal, t_hold)
+        u = held["u"] if held is not None else ex.decide({"x": x, "v": v}, goal, {("a", "u"): 1},
+                                                         {"u": 0.0}).controls["u"]
+        assert -1.0 <= u <= 1.0
+        us.append(u)
+        for _ in range(4):
+            v += accel(x, u) * DT / 4
+            x += v * DT / 4
+    assert abs(x) < 1e-3 and abs(v) < 1e-3
+    us = np.array(us)
+    flips = np.sum(np.sign(us[1:]) * np.sign(us[:-1]) < 0)
+    assert flips <= 0.1 * len(us) and np.median(np.abs(us)) < 0.2
+    # the control is the field's for the asked acceleration: at the goal at rest, the drift's cancel
+    assert ex.hold({"x": 0.0, "v": 0.0}, goal, t_hold)["u"] == pytest.approx(0.0, abs=0.02)
+    assert ex.hold({"x": 0.5, "v": 2.0}, goal, t_hold) is None  # beyond the limits: full scale decides
+    # no smooth hold where the field cannot hold the goal or there is more than one position target
+    weak = Executor([Chain("x", "v", "a", 2 * math.pi)], {"u": ControlTranslation(-1.0, 1.0)},
+                    {"x": _field(lambda x, u: 9.0 + 0.1 * u, period=2 * math.pi)}, {"v": 3.0})
+    assert weak.hold_time_s(goal, {"x": band}, DT) is None
+    assert ex.hold_time_s(StepGoal(positions={}, velocities={"v": 0.0}), {"x": band}, DT) is None
+
+
+def test_the_default_run_holds_the_top_smoothly_and_no_worse_than_bang_bang():
+    from dataclasses import replace
+
+    from qreason.domains import get_task
+    from qreason.learner import Learner, LearnerSettings
+
+    def run(hold: str):
+        settings = LearnerSettings(seed=5)
+        settings = replace(settings, execution=replace(settings.execution, hold=hold))
+        learner = Learner(get_task("cartpole"), settings)
+        for _ in range(14):
+            learner.run_episode()
+        trace = learner.traces[-1]
+        theta = np.angle(np.exp(1j * trace.measured[:-1, 0]))
+        inside = np.abs(theta) <= math.radians(15)
+        force = trace.controls[inside, 0]
+        flips = np.sum(np.sign(force[1:]) * np.sign(force[:-1]) < 0)
+        return learner.summaries[-1], flips / len(force), float(np.median(np.abs(force)))
+
+    smooth, smooth_flips, smooth_force = run("smooth")
+    bang, bang_flips, bang_force = run("bang-bang")
+    assert smooth.balanced and bang.balanced
+    assert smooth_flips <= 0.10 and smooth_force <= 20.0
+    assert bang_flips > 0.3 and bang_force == 100.0  # what it replaces
+    assert smooth.reward >= bang.reward
+
+
+def test_the_smooth_holds_samples_are_left_out_of_induction_and_the_field():
+    from qreason.domains import get_task
+    from qreason.learner import Learner, LearnerSettings
+
+    learner = Learner(get_task("cartpole"), LearnerSettings(seed=3))
+    for _ in range(6):
+        learner.run_episode()
+    held = learner.traces[-1].held
+    assert held is not None and held.sum() > 100  # most of a balanced episode is the hold
+    assert all(t.held is None for t in learner.traces[:3])  # experiments never hold
+    last = learner.samples["episode"] == 5
+    steps = learner.samples["step"][last].astype(int)
+    assert len(steps) and not held[steps].any() and not held[steps - 1].any()
+    assert len(steps) < len(held) - held.sum()  # the differencing and the step after each hold lose a few more
+    control = learner.task.domain.controls[0]
+    samples = learner.samples
+    expected = AccelerationField.fit(samples["theta"], samples["theta_ddot"], samples["F"],
+                                     (control.low, control.high), period=learner.fields["theta"].period)
+    assert learner.fields["theta"] == expected

@@ -82,10 +82,14 @@ def test_another_observation_convention_works_by_changing_the_description_only(t
     assert _signs(learner) == {sign}  # clockwise: a positive torque decreases theta_ddot
     assert learner.circular == {"theta"}
     assert any(s.balanced for s in learner.summaries[3:])
-    # the same physical runs: the learner is symmetric in the convention
+    # the same physical runs: the learner is symmetric in the convention. Every qualitative choice is
+    # the same; the smooth hold's control is continuous in the fitted field, whose least squares round
+    # differently in another unit or sign, so returns agree to 1e-4 (bang-bang: to the last digits)
     mine = [float(np.sum(t.rewards)) for t in learner.traces]
     theirs = [float(np.sum(t.rewards)) for t in standard.traces]
-    assert mine == pytest.approx(theirs, rel=1e-6)
+    assert mine == pytest.approx(theirs, rel=1e-4)
+    assert [s.kind for s in learner.summaries] == [s.kind for s in standard.summaries]
+    assert [len(s.plans) for s in learner.summaries] == [len(s.plans) for s in standard.summaries]
     if name == "degrees":
         assert math.isclose(learner.space.space("theta").high, 180.0)
 
