@@ -12,6 +12,7 @@ qreason versions, is refused: unpickling runs whatever code the file holds.
 
 from __future__ import annotations
 
+import hashlib
 import os
 from pathlib import Path
 from typing import Any
@@ -33,8 +34,8 @@ from qreason.errors import InputError
 from qreason.io import atomic_path
 from qreason.safestate import class_name, load_state, read_header, save_state
 
-__all__ = ["CHECKPOINT", "OLD_CHECKPOINT", "ALLOWED", "save_checkpoint", "load_checkpoint", "is_checkpoint",
-           "through_file"]
+__all__ = ["CHECKPOINT", "OLD_CHECKPOINT", "ALLOWED", "DOMAIN_COPY", "save_checkpoint", "load_checkpoint",
+           "is_checkpoint", "store_domain", "through_file"]
 
 CHECKPOINT = "checkpoint.npz"
 OLD_CHECKPOINT = "checkpoint.pkl"
@@ -97,7 +98,37 @@ def load_checkpoint(folder: str | os.PathLike[str], option: str = "--resume") ->
     data = load_state(path, kind="checkpoint", allowed=ALLOWED)
     if not (isinstance(data, dict) and isinstance(data.get("meta"), dict) and isinstance(data.get("learner"), dict)):
         raise InputError(f"{path} is not a qreason checkpoint (no meta and learner state); start a new run instead")
-    return data["meta"], data["learner"]
+    meta = data["meta"]
+    if meta.get("domain_file"):  # the run's own copy of its description, wherever the folder now is
+        meta = {**meta, "domain": str(_domain_copy(Path(folder), meta))}
+    return meta, data["learner"]
+
+
+DOMAIN_COPY = "domain.toml"
+
+
+def store_domain(folder: str | os.PathLike[str], source: str | os.PathLike[str], meta: dict[str, Any]) -> None:
+    """Copy a run's domain description into its folder and note it (and its SHA-256) in ``meta``.
+
+    The run then resumes, explains and exports from its own copy: the folder may move to another
+    machine, and an edit to the original file after the run started changes nothing.
+    """
+    text = Path(source).read_bytes()
+    with atomic_path(Path(folder) / DOMAIN_COPY) as tmp:
+        tmp.write_bytes(text)
+    meta["domain_file"] = DOMAIN_COPY
+    meta["domain_sha256"] = hashlib.sha256(text).hexdigest()
+
+
+def _domain_copy(folder: Path, meta: dict[str, Any]) -> Path:
+    path = folder / str(meta["domain_file"])
+    if path.name != str(meta["domain_file"]) or not path.is_file():
+        raise InputError(f"{folder} lacks {meta['domain_file']}, the copy of the domain description its run used; "
+                         "restore it from the run's original folder")
+    if hashlib.sha256(path.read_bytes()).hexdigest() != meta.get("domain_sha256"):
+        raise InputError(f"{path} was edited after the run started (its SHA-256 differs from the checkpoint's); "
+                         "restore it, or train a new run on the edited description")
+    return path
 
 
 def through_file(state: dict[str, Any]) -> dict[str, Any]:

@@ -11,15 +11,22 @@ from __future__ import annotations
 
 import itertools
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from qreason.abstraction import executed_path
+from qreason.domain import Domain
 from qreason.errors import InputError
 from qreason.learner import Learner
 from qreason.phrasing import Phase, legend, phases
+from qreason.planner import Planner
 from qreason.plans import Plan, PlanStep
+from qreason.records import ExecutionSettings
+from qreason.statespace import StateSpace
 
-__all__ = ["Explanation", "explain", "path_taken"]
+if TYPE_CHECKING:
+    from qreason.controller import Controller
+
+__all__ = ["Explanation", "explain", "explain_controller", "path_taken"]
 
 
 @dataclass
@@ -80,12 +87,14 @@ class Explanation:
         if self.landmarks:
             lines += ["", "Landmarks discovered while learning:", *("  " + text for text in self.landmarks)]
         if self.path is not None:
-            lines += ["", f"The plan the controller follows (episode {self.episode}, as executed):",
-                      "  " + self.path.text()]
+            where = (f"episode {self.episode}, as executed" if self.episode is not None
+                     else "the plan that worked, as the controller remembers it")
+            lines += ["", f"The plan the controller follows ({where}):", "  " + self.path.text()]
             if self.phases:
                 lines += ["", "In control terms:"]
                 lines += [f"  {i}. {ph.text()}" for i, ph in enumerate(self.phases, 1)]
-            lines += ["", "The plans it chose in that episode, in order:"]
+            if self.chosen:
+                lines += ["", "The plans it chose in that episode, in order:"]
             for text, outcome, failed in self.chosen:
                 why = f" (failed at {failed[0]} -> {failed[1]})" if failed else ""
                 lines.append(f"  [{outcome}{why}] {text}")
@@ -142,26 +151,50 @@ def explain(learner: Learner, depth: int | None = None) -> Explanation:
             ))
             chosen.append((plan.text(), p["outcome"], tuple(p["failed"]) if p["failed"] else None))
     domain = learner.task.domain
-    goal_state = learner.space.locate([domain.goal[n] for n in domain.names])
-    planner = learner.planner()
+    landmarks = [sw.reason(domain.variable(sw.variable).unit) for sw in learner.switches]
+    return _explained(learner.model.to_text(), path, episode, chosen, landmarks, _origin(learner),
+                      learner.space, domain, learner.execution, learner.planner(), depth)
+
+
+def _explained(model_text: str, path: Plan | None, episode: int | None,
+               chosen: list[tuple[str, str, tuple[str, str] | None]], landmarks: list[str], origin: list[str],
+               space: StateSpace, domain: Domain, execution: ExecutionSettings, planner: Planner,
+               depth: int) -> Explanation:
+    """The explanation's common part: the ways back around the goal, the phases, the legend."""
+    goal_state = space.locate([domain.goal[n] for n in domain.names])
     returns: dict[str, Plan | None] = {}
-    around = [[v, *qs.neighbours(v)] for qs, v in zip(learner.space.spaces, goal_state.values, strict=True)]
+    around = [[v, *qs.neighbours(v)] for qs, v in zip(space.spaces, goal_state.values, strict=True)]
     for values in itertools.product(*around):
         name = "/".join(v.label for v in values)
         if name == goal_state.name:
             continue
         plans = planner.plans(name, goal_state.name, depth)
         returns[name] = plans[0] if plans else None
-    landmarks = [sw.reason(domain.variable(sw.variable).unit) for sw in learner.switches]
-    execution = learner.execution
-    space = learner.space
     goal = goal_state.name
     return Explanation(
-        learner.model.to_text(), path, episode, chosen, returns, landmarks, _origin(learner),
+        model_text, path, episode, chosen, returns, landmarks, origin,
         phases=phases(path, space, domain, execution, goal) if path is not None else [],
         return_phases={s: phases(p, space, domain, execution, goal) for s, p in returns.items() if p is not None},
         legend=legend(space, domain, execution), goal=goal,
     )
+
+
+def explain_controller(controller: Controller) -> Explanation:
+    """Explain an exported controller: its model, the plan that worked (as remembered), the ways back.
+
+    A controller file keeps no episodes, so the plan is the one it follows first, with each step's
+    action as the planner labels it; there are no chosen plans to list.
+    """
+    space, domain = controller.space, controller.task.domain
+    path = None
+    if controller.preferred:
+        goal = controller.preferred[-1]
+        edges = controller.planner.knowledge(goal).edges
+        states = controller.preferred
+        path = Plan(tuple(PlanStep(a, b, *edges.get((a, b), ("", False)))
+                          for a, b in zip(states[:-1], states[1:], strict=True)))
+    return _explained(controller.model.to_text(), path, None, [], [], [], space, domain, controller.execution,
+                      controller.planner, controller.execution.depth)
 
 
 def _origin(learner: Learner) -> list[str]:

@@ -32,10 +32,79 @@ from typing import Any
 import numpy as np
 
 from qreason.checkpoint import CHECKPOINT, load_checkpoint, save_checkpoint
+from qreason.errors import InputError
 from qreason.io import atomic_save_npz, atomic_write_json, atomic_write_text, ensure_dir
 from qreason.learner import Learner
 
-__all__ = ["CHECKPOINT", "save_checkpoint", "load_checkpoint", "write_run", "summary_of"]
+__all__ = ["CHECKPOINT", "RUN_FILES", "save_checkpoint", "load_checkpoint", "write_run", "summary_of", "holds_run",
+           "clear_run", "RunLock"]
+
+#: Every file a run (and ``qreason explain``) writes into its folder.
+RUN_FILES = ("summary.json", "model.json", "model.txt", "model.lp", "model.png", "transitions.lp", "plans.jsonl",
+             "trajectories.npz", "transfer.json", "learning_curve.png", "episode_last.png", "episode_strip.png",
+             "explain.png", "explain_episode.png", "checkpoint.npz", "checkpoint.pkl", "domain.toml")
+LOCK = ".qreason.lock"
+
+
+def holds_run(folder: str | os.PathLike[str]) -> bool:
+    """Whether ``folder`` holds (part of) a training run."""
+    return any((Path(folder) / name).exists() for name in ("checkpoint.npz", "checkpoint.pkl", "summary.json"))
+
+
+def clear_run(folder: str | os.PathLike[str]) -> None:
+    """Remove a run's files from ``folder`` (``train --overwrite``); anything else in it is left alone."""
+    for name in RUN_FILES:
+        path = Path(folder) / name
+        if path.is_file():
+            path.unlink()
+
+
+class RunLock:
+    """A lock file that keeps two processes from writing one run folder (``with RunLock(folder): ...``).
+
+    The file holds the writer's pid. A lock whose process no longer runs (stopped by ``kill -9``) is
+    taken over; a live one is refused in one line.
+    """
+
+    def __init__(self, folder: str | os.PathLike[str]) -> None:
+        self.path = Path(folder) / LOCK
+
+    def __enter__(self) -> RunLock:
+        for _ in range(2):
+            try:
+                fd = os.open(self.path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+            except FileExistsError:
+                pid = _pid_in(self.path)
+                if pid is not None and pid != os.getpid() and _alive(pid):
+                    raise InputError(f"{self.path.parent} is being written by another qreason process (pid {pid}); "
+                                     "wait for it to finish or choose another --out") from None
+                self.path.unlink(missing_ok=True)  # a stale lock: its process is gone
+                continue
+            with os.fdopen(fd, "w") as fh:
+                fh.write(f"{os.getpid()}\n")
+            return self
+        raise InputError(f"cannot take the lock {self.path}; remove it if no qreason process uses the folder")
+
+    def __exit__(self, *exc: object) -> None:
+        if _pid_in(self.path) == os.getpid():
+            self.path.unlink(missing_ok=True)
+
+
+def _pid_in(path: Path) -> int | None:
+    try:
+        return int(path.read_text().strip())
+    except (OSError, ValueError):
+        return None
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # someone else's process: alive
+        return True
+    return True
 
 def summary_of(learner: Learner, wall_time_s: float, meta: dict[str, Any]) -> dict[str, Any]:
     """The ``summary.json`` document."""

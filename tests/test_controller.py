@@ -159,3 +159,16 @@ def test_a_pendulum_controller_in_a_plain_gymnasium_loop_is_the_evaluated_one(tm
         assert len(rewards) == len(trace.rewards) == 200
         assert evaluated.gym_return == pytest.approx(sum(rewards), abs=1e-9)
         assert evaluated.reward == pytest.approx(float(np.mean(rewards)), abs=1e-12)
+
+
+def test_explain_reads_an_exported_controller_without_its_run(cartpole_run, tmp_path, capsys):
+    _, exported = cartpole_run
+    moved = tmp_path / "elsewhere.npz"
+    moved.write_bytes(exported.read_bytes())  # no run folder next to it
+    assert main(["explain", str(moved)]) == 0
+    out = capsys.readouterr().out
+    assert "as the controller remembers it" in out and "In control terms:" in out and "theta_ddot = Q+(F)" in out
+    assert main(["explain", str(moved), "--format", "json", "--draw", str(tmp_path / "plans.png")]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["plan"]["states"][0] == "-180/zero" and doc["plan"]["states"][-1] == "0/zero"
+    assert doc["episode"] is None and doc["phases"] and (tmp_path / "plans.png").stat().st_size > 1000

@@ -16,7 +16,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         "back to the goal from the states an overshoot lands in, and draw them (explain.png in DIR), and the "
         "explained episode against time beside the domain's reference trajectory (explain_episode.png).",
     )
-    p.add_argument("run", metavar="DIR", help="the folder of a `qreason train` run")
+    p.add_argument("run", metavar="DIR|FILE", help="the folder of a `qreason train` run, or a `qreason export` file "
+                   "(its model, the plan it remembers and the ways back; drawn only with --draw)")
     p.add_argument("--draw", metavar="FILE.png", default=None, help="where to draw (default: DIR/explain.png)")
     p.add_argument("--format", choices=["text", "json"], default="text",
                    help="text (default), or one JSON object on stdout (the schema is in the README)")
@@ -31,6 +32,8 @@ def run(args: argparse.Namespace) -> int:
     from qreason.learner import Learner
     from qreason.plots.plans import plot_plans
 
+    if Path(args.run).is_file():  # an exported controller: no episodes, the plan it remembers
+        return _explain_file(args)
     meta, state = load_checkpoint(args.run)
     learner = Learner.from_state(get_task(meta["domain"], meta.get("plant")), state)
     explanation = explain(learner)
@@ -61,4 +64,27 @@ def run(args: argparse.Namespace) -> int:
                      title=f"{learner.task.name}: episode {summary.episode}, the plan explained above")
         if args.format == "text":
             print(f"the episode against time drawn to {target}")
+    return 0
+
+
+def _explain_file(args: argparse.Namespace) -> int:
+    """Explain a controller file (``qreason export``)."""
+    import json
+
+    from qreason.controller import Controller
+    from qreason.explain import explain_controller
+    from qreason.plots.plans import plot_plans
+
+    controller = Controller.load(args.run)
+    explanation = explain_controller(controller)
+    print(json.dumps(explanation.to_dict()) if args.format == "json" else explanation.text(), end="\n"
+          if args.format == "json" else "")
+    plans = [explanation.path] if explanation.path is not None else []
+    plans += [p for _, p in sorted(explanation.returns.items()) if p is not None]
+    if plans and args.draw:
+        variables, values = controller.planner.layout()
+        plot_plans(plans, variables, values, Path(args.draw),
+                   title=f"{controller.task.name}: the plan that worked (red) and the ways back to the goal (blue)")
+        if args.format == "text":
+            print(f"drawn to {args.draw}")
     return 0

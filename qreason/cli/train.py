@@ -11,6 +11,9 @@ from pathlib import Path
 from qreason.errors import InputError
 from qreason.io import ensure_dir
 
+#: The options that go with --resume: everything else is the stored run's.
+_WITH_RESUME = ("help", "episodes", "resume", "no_progress")
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``train`` parser."""
@@ -55,6 +58,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "deduces them)")
     p.add_argument("--plan-choice", choices=["shortest", "uniform"], default="shortest",
                    help="shortest: uniform among the shortest plans (default); uniform: among all up to DEPTH")
+    p.add_argument("--hold", choices=["smooth", "bang-bang"], default="smooth",
+                   help="how the goal is held once reached: smooth (the least control the acceleration field says "
+                   "brings it back, default) or bang-bang (the qualitative action at full scale)")
     p.add_argument("--plant", default=None, metavar="FIELD=VALUE,...",
                    help="change the cart-pole's physics (sim.cartpole.CartPoleParams fields), e.g. "
                    "pole_length_m=2,pole_mass_kg=0.5,cart_mass_kg=5 or force_noise_n=20")
@@ -63,8 +69,14 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "margin under noise (default 0; 0.05 with 20 N force noise)")
     p.add_argument("--no-landmarks", action="store_true",
                    help="do not discover switching landmarks where a plan turns short (the plain loop)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace a run already in --out (its files are removed first); without it such an --out "
+                   "is refused")
     p.add_argument("--no-progress", action="store_true", help="no progress bar (one line per episode instead)")
     p.set_defaults(func=run)
+    # what --resume refuses: any option the stored run fixes, given with a value other than its default
+    p.set_defaults(fixed_by_run={a.dest: (a.option_strings[0], a.default) for a in p._actions
+                                 if a.option_strings and a.dest not in _WITH_RESUME})
 
 
 def _settings(args: argparse.Namespace):
@@ -81,7 +93,7 @@ def _settings(args: argparse.Namespace):
         raise InputError(f"--depth must be >= 1, got {args.depth}")
     if args.seed < 0:
         raise InputError(f"--seed must be >= 0, got {args.seed}")
-    execution = ExecutionSettings(depth=args.depth, plan_choice=args.plan_choice)
+    execution = ExecutionSettings(depth=args.depth, plan_choice=args.plan_choice, hold=args.hold)
     return LearnerSettings(seed=args.seed, experimentation=args.experimentation, transitions=args.transitions,
                            execution=execution, rules_dir=args.rules, discover_landmarks=not args.no_landmarks,
                            switch_margin=args.switch_margin, max_experimentation=args.max_experimentation,
@@ -90,13 +102,13 @@ def _settings(args: argparse.Namespace):
 
 def run(args: argparse.Namespace) -> int:
     """Train, showing progress, and write the run folder."""
-    from tqdm import tqdm
 
+    from qreason.checkpoint import store_domain
     from qreason.domainfile import domain_settings
     from qreason.domains import get_task, parse_plant, shipped_domains
     from qreason.learner import Learner
     from qreason.planner import Planner
-    from qreason.runfolder import load_checkpoint, save_checkpoint, write_run
+    from qreason.runfolder import RunLock, clear_run, holds_run, load_checkpoint
     from qreason.transfer import transfer_learner
 
     if args.keep_plan and not args.init_from:
@@ -104,6 +116,11 @@ def run(args: argparse.Namespace) -> int:
     if args.resume and args.init_from:
         raise InputError("--resume continues a run and --init-from starts one: give only one of them")
     if args.resume:
+        given = [flag for dest, (flag, default) in getattr(args, "fixed_by_run", {}).items()
+                 if getattr(args, dest, default) != default]
+        if given:
+            raise InputError(f"--resume continues the run with its own settings; {', '.join(given)} cannot change "
+                             "them (only --episodes goes with --resume; start a new run for other settings)")
         meta, state = load_checkpoint(args.resume)
         task = get_task(meta["domain"], meta.get("plant"))
         learner = Learner.from_state(task, state)
@@ -143,6 +160,25 @@ def run(args: argparse.Namespace) -> int:
         meta = {"domain": domain, "plant": plant, "episodes": episodes, "settings": dataclasses.asdict(settings),
                 "init_from": args.init_from}
     ensure_dir(out)
+    if not args.resume:
+        if holds_run(out):
+            if not args.overwrite:
+                raise InputError(f"--out {out} already holds a run; continue it with --resume {out}, or pass "
+                                 "--overwrite to replace it")
+            with RunLock(out):
+                clear_run(out)
+        source = getattr(task, "source", None)
+        if source is not None and args.domain not in shipped_domains():
+            store_domain(out, source, meta)  # the run's own copy: a moved folder resumes and explains
+    with RunLock(out):
+        return _loop(args, learner, task, out, meta, episodes, elapsed)
+
+def _loop(args: argparse.Namespace, learner, task, out: Path, meta: dict, episodes: int, elapsed: float) -> int:
+    """Run the episodes left, checkpointing after each, then write the run folder."""
+    from tqdm import tqdm
+
+    from qreason.runfolder import save_checkpoint, write_run
+
     meta["episodes"] = episodes
     start = time.perf_counter() - elapsed
     bar = tqdm(total=episodes, initial=learner.episode, unit="ep", disable=args.no_progress, dynamic_ncols=True,
