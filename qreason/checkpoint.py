@@ -32,10 +32,10 @@ from qreason import (
 )
 from qreason.errors import InputError
 from qreason.io import atomic_path
-from qreason.safestate import class_name, load_state, read_header, save_state
+from qreason.safestate import class_name, load_state, save_state
 
 __all__ = ["CHECKPOINT", "OLD_CHECKPOINT", "ALLOWED", "DOMAIN_COPY", "save_checkpoint", "load_checkpoint",
-           "is_checkpoint", "store_domain", "through_file"]
+           "store_domain", "through_file"]
 
 CHECKPOINT = "checkpoint.npz"
 OLD_CHECKPOINT = "checkpoint.pkl"
@@ -73,14 +73,6 @@ def save_checkpoint(learner: Any, out: str | os.PathLike[str], meta: dict[str, A
     if stale.exists():  # a pickle left by an older version would only mislead
         stale.unlink()
     return path
-
-
-def is_checkpoint(path: str | os.PathLike[str]) -> bool:
-    """Whether ``path`` is a qreason checkpoint file (by its header; the rest is checked on load)."""
-    try:
-        return read_header(path).get("kind") == "checkpoint"
-    except InputError:
-        return False
 
 
 def load_checkpoint(folder: str | os.PathLike[str], option: str = "--resume") -> tuple[dict[str, Any], dict[str, Any]]:

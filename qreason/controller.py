@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import dataclasses
 import os
-import tomllib
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -37,11 +36,11 @@ from qreason.io import atomic_path
 from qreason.planner import CachedPlans
 from qreason.records import EpisodeTrace, LearnerSettings
 from qreason.rules import rule_files
-from qreason.safestate import load_state, read_header, save_state
+from qreason.safestate import load_state, save_state
 from qreason.task import Task
 from qreason.transitions import TransitionTable
 
-__all__ = ["Controller", "KIND", "EvaluatedEpisode", "knowledge_of", "is_controller_file"]
+__all__ = ["Controller", "KIND", "EvaluatedEpisode", "knowledge_of"]
 
 KIND = "controller"
 
@@ -158,16 +157,20 @@ class Controller:
                              f"({', '.join(names)})")
         return x
 
-    def _episode(self) -> PlannedEpisode:
+    def _episode(self, rng: np.random.Generator, deterministic: bool = True, plant: Any = None) -> PlannedEpisode:
+        """A new episode over what was learned: the remembered plan first, plans chosen as ``deterministic`` says."""
         return PlannedEpisode(self.task, self.space, self.model, self._plans, self.executor, self.settings.execution,
-                              self.rng, choose=_first_shortest, preferred=self.preferred)
+                              rng, choose=self._chooser(deterministic), plant=plant, preferred=self.preferred)
+
+    def _chooser(self, deterministic: bool) -> Chooser:
+        return _first_shortest if deterministic else self._random_choice
 
     def reset(self, observation: Any = None, env: int = 0) -> None:
         """Begin a new episode (for environment ``env`` of a batch); with ``observation``, plan from it now."""
         self._episodes.pop(env, None)
         self._fresh.discard(env)
         if observation is not None:
-            ep = self._episodes[env] = self._episode()
+            ep = self._episodes[env] = self._episode(self.rng)
             ep.start(self.variables(observation))
             self._fresh.add(env)
 
@@ -184,16 +187,14 @@ class Controller:
         x = self.variables(observation)
         ep = self._episodes.get(env)
         if ep is None:
-            ep = self._episodes[env] = self._episode()
-            ep.choose = _first_shortest if deterministic else self._random_choice
+            ep = self._episodes[env] = self._episode(self.rng)
             ep.start(x)
-        elif env in self._fresh:
+        elif env in self._fresh:  # reset(observation) planned already: this is that first observation
             self._fresh.discard(env)
-            ep.choose = _first_shortest if deterministic else self._random_choice
             ep.obs = x
         else:
-            ep.choose = _first_shortest if deterministic else self._random_choice
             ep.observe(x)
+        ep.choose = self._chooser(deterministic)
         return ep.control().copy()
 
     def predict(self, observation: Any, state: Any = None, episode_start: Any = None,
@@ -229,10 +230,7 @@ class Controller:
         """
         rng = rng if rng is not None else self.rng
         plant = plant if plant is not None else self.task.make_plant()
-        episode = PlannedEpisode(self.task, self.space, self.model, self._plans, self.executor,
-                                 self.settings.execution, rng, plant=plant, preferred=self.preferred,
-                                 choose=_first_shortest if deterministic else self._random_choice)
-        trace = episode.run()
+        trace = self._episode(rng, deterministic, plant).run()
         task = self.task
         result = EvaluatedEpisode(
             reward=task.episode_reward(trace.rewards, trace.terminated),
@@ -298,24 +296,13 @@ def _portable(meta: Mapping[str, Any]) -> dict[str, Any]:
 
 
 def _task(meta: Mapping[str, Any], plant: Mapping[str, Any] | None, domain: str | None) -> Task:
-    from qreason.domainfile import parse_description
+    from qreason.domainfile import description_from_text
     from qreason.domains import get_task
 
     kwargs = {**dict(meta.get("plant") or {}), **dict(plant or {})}
     if domain is not None:
         return get_task(domain, kwargs)
     if "description" in meta:
-        try:
-            data = tomllib.loads(str(meta["description"]))
-        except tomllib.TOMLDecodeError as exc:
-            raise InputError(f"the controller's domain description is not valid TOML: {exc}") from exc
-        return parse_description(data).task(kwargs)
+        return description_from_text(str(meta["description"]), label="the controller's domain description").task(kwargs)
     return get_task(str(meta["domain"]), kwargs)
 
-
-def is_controller_file(path: str | os.PathLike[str]) -> bool:
-    """Whether ``path`` is a file in the controller format (by its header)."""
-    try:
-        return Path(path).is_file() and read_header(path).get("kind") == KIND
-    except InputError:
-        return False

@@ -106,8 +106,8 @@ from qreason.task import TERMINATIONS
 
 _TOPOLOGIES = ("circular", "bounded", "unbounded")
 
-__all__ = ["parse_description", "load_description", "load_task", "DescribedTask", "DomainDescription",
-           "domain_settings"]
+__all__ = ["parse_description", "description_from_text", "load_description", "load_task", "DescribedTask",
+           "DomainDescription", "domain_settings"]
 
 
 def _table(data: Mapping[str, Any], key: str, where: str, required: bool = False) -> dict[str, Any]:
@@ -383,14 +383,24 @@ def load_description(path: str | Path) -> DomainDescription:
         text = p.read_text(encoding="utf-8")
     except OSError as exc:
         raise InputError(f"cannot read domain description {p}: {exc.strerror}") from exc
+    return description_from_text(text, str(p.resolve()), p.name)
+
+
+def description_from_text(text: str, source: str | None = None, label: str = "the description") -> DomainDescription:
+    """Validate a description given as TOML text (a file's, or the copy an exported controller carries).
+
+    :param source: the file it came from (``None``: none; ``[reference] file`` then stays as written).
+    :param label: what the one-line error names (``mine.toml``).
+    :raises InputError: bad TOML, or a bad field.
+    """
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"{p.name}: not valid TOML: {exc}") from exc
+        raise InputError(f"{label}: not valid TOML: {exc}") from exc
     try:
-        return parse_description(data, str(p.resolve()))
+        return parse_description(data, source)
     except InputError as exc:
-        raise InputError(f"{p.name}: {exc}") from exc
+        raise InputError(f"{label}: {exc}") from exc
 
 
 def load_task(path: str | Path) -> DescribedTask:

@@ -239,11 +239,11 @@ class PlannedEpisode:
                 self.random_left = max(1, int(round(self.rng.uniform(lo_s, hi_s) / task.domain.dt_s)))
                 self.u = np.array([self.rng.uniform(c.low, c.high) for c in controls])
         goal = self._target()
+        values = dict(zip(self.names, obs.tolist(), strict=True))
         held = None
         if not self.holding:
             self.hold_integral = 0.0
         elif self.hold_time_s is not None:  # the goal reached: held smoothly where it can be
-            values = dict(zip(self.names, obs.tolist(), strict=True))
             held = self.executor.hold(values, self.hold, self.hold_time_s, self.hold_integral)
             if held is None:  # full scale now: no integral wound up meanwhile
                 self.hold_integral = 0.0
@@ -254,7 +254,6 @@ class PlannedEpisode:
             self.u = np.array([held[c.name] for c in controls])
         elif goal is not None:
             names = [c.name for c in controls]
-            values = dict(zip(self.names, obs.tolist(), strict=True))
             decision = self.executor.decide(values, goal, _constraint_signs(self.model, values),
                                             dict(zip(names, self.u.tolist(), strict=True)))
             self.u = np.array([decision.controls[name] for name in names])

@@ -181,7 +181,7 @@ class Executor:
         """The time scale of a smooth hold of ``goal``: how long a full push needs to cross the goal's band.
 
         ``sqrt(2 band / A)``, ``A`` the acceleration the field can give towards the goal either
-        way at the goal value, at least two control periods (a discrete loop stays stable).
+        way at the goal value, at least five control periods (the discrete loop stays well damped).
         ``None`` when the hold cannot be smooth: more than one control, not exactly one position
         target, no field, or a goal the control cannot hold (``A <= 0``).
         """

@@ -57,8 +57,9 @@ class ExecutionSettings:
         a swing a little too fast is then held and braked back, instead of failing its last step
         and being re-planned (often the long way round). A swing that stops short is not captured.
     :param hold: how the goal is held once reached: ``smooth`` (the control the acceleration
-        field says brings position and speed to the goal together, critically damped, saturating at
-        the limits: no full-scale chattering) or ``bang-bang`` (the qualitative action at full scale,
+        field says brings position and speed to the goal together, critically damped; where that
+        control lies beyond the limits, the qualitative action at full scale: no full-scale
+        chattering at the goal) or ``bang-bang`` (the qualitative action at full scale throughout,
         as the rest of the plan).
     """
 

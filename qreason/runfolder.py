@@ -37,7 +37,7 @@ from qreason.io import atomic_save_npz, atomic_write_json, atomic_write_text, en
 from qreason.learner import Learner
 
 __all__ = ["CHECKPOINT", "RUN_FILES", "save_checkpoint", "load_checkpoint", "write_run", "summary_of", "holds_run",
-           "clear_run", "RunLock"]
+           "clear_run", "RunLock", "draw_episode"]
 
 #: Every file a run (and ``qreason explain``) writes into its folder.
 RUN_FILES = ("summary.json", "model.json", "model.txt", "model.lp", "model.png", "transitions.lp", "plans.jsonl",
@@ -205,14 +205,9 @@ def _figures(learner: Learner, folder: Path) -> None:
 
         plot_model(learner.induction, folder / "model.png")
     if learner.traces:
-        from qreason.plots.episode import plot_episode
-        from qreason.reference import task_reference
-
-        last, summary = learner.traces[-1], learner.summaries[-1]
-        plot_episode(last.measured, last.controls, learner.task.domain, folder / "episode_last.png",
-                     reference=task_reference(learner.task), reward=summary.reward,
-                     wrapped=learner.task.measure_wrapped,
-                     title=f"{learner.task.name}, seed {learner.settings.seed}: episode {summary.episode} "
+        summary = learner.summaries[-1]
+        draw_episode(learner, summary.episode, folder / "episode_last.png",
+                     f"{learner.task.name}, seed {learner.settings.seed}: episode {summary.episode} "
                      f"({summary.kind}{', balanced' if summary.balanced else ''})")
     render = learner.task.render
     if render is not None and learner.traces:
@@ -220,3 +215,14 @@ def _figures(learner: Learner, folder: Path) -> None:
         picks = np.linspace(0, len(obs) - 1, 10).astype(int)
         dt = learner.task.domain.dt_s
         plot_episode_strip([render(obs[i]) for i in picks], [i * dt for i in picks], folder / "episode_strip.png")
+
+
+def draw_episode(learner: Learner, episode: int, path: Path, title: str) -> Path:
+    """Draw ``episode`` (1-based) against time beside the task's reference trajectory (``episode_last.png``)."""
+    from qreason.plots.episode import plot_episode
+    from qreason.reference import task_reference
+
+    trace, summary = learner.traces[episode - 1], learner.summaries[episode - 1]
+    return plot_episode(trace.measured, trace.controls, learner.task.domain, path,
+                        reference=task_reference(learner.task), reward=summary.reward,
+                        wrapped=learner.task.measure_wrapped, title=title)

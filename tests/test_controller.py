@@ -30,21 +30,23 @@ def cartpole_run(tmp_path_factory):
     return out, out.parent / "controller.npz"
 
 
+def _gym_episode(controller, env, seed: int) -> list[float]:
+    """The README's plain gymnasium loop, one episode: its step rewards."""
+    obs, _ = env.reset(seed=seed)
+    done, start, rewards = False, True, []
+    while not done:
+        action, _ = controller.predict(obs, episode_start=start)
+        start = False
+        obs, reward, terminated, truncated, _ = env.step(action)
+        rewards.append(reward)
+        done = terminated or truncated
+    return rewards
+
+
 def _gym_loop(controller, env_id: str, episodes: int, seed: int = 0) -> list[float]:
-    """The README's plain gymnasium loop: mean step reward of each episode."""
+    """The plain loop over ``episodes``: the mean step reward of each."""
     env = gym.make(env_id)
-    means = []
-    for e in range(episodes):
-        obs, _ = env.reset(seed=seed + e)
-        done, start, rewards = False, True, []
-        while not done:
-            action, _ = controller.predict(obs, episode_start=start)
-            start = False
-            obs, reward, terminated, truncated, _ = env.step(action)
-            rewards.append(reward)
-            done = terminated or truncated
-        means.append(float(np.mean(rewards)))
-    return means
+    return [float(np.mean(_gym_episode(controller, env, seed + e))) for e in range(episodes)]
 
 
 def test_an_exported_controller_scores_the_runs_late_mean_in_a_gymnasium_loop(cartpole_run):
@@ -145,17 +147,10 @@ def test_a_pendulum_controller_in_a_plain_gymnasium_loop_is_the_evaluated_one(tm
     controller = Controller.load(tmp_path / "p.npz")
     for k in range(3):
         evaluated, trace = controller.run_episode(rng=np.random.default_rng(k))
-        env = gym.make("Pendulum-v1")
         rng = np.random.default_rng(k)
-        obs, _ = env.reset(seed=int(rng.integers(0, 2**31 - 1)))
+        seed = int(rng.integers(0, 2**31 - 1))  # the start the evaluation's plant drew
         controller.rng = rng  # where no plan exists, the same random control as the evaluation's
-        rewards, done, start = [], False, True
-        while not done:
-            action, _ = controller.predict(obs, episode_start=start)
-            start = False
-            obs, reward, terminated, truncated, _ = env.step(action)
-            rewards.append(reward)
-            done = terminated or truncated
+        rewards = _gym_episode(controller, gym.make("Pendulum-v1"), seed)
         assert len(rewards) == len(trace.rewards) == 200
         assert evaluated.gym_return == pytest.approx(sum(rewards), abs=1e-9)
         assert evaluated.reward == pytest.approx(float(np.mean(rewards)), abs=1e-12)

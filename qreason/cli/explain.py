@@ -4,6 +4,11 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from qreason.explain import Explanation
+    from qreason.planner import Planner
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -30,61 +35,56 @@ def run(args: argparse.Namespace) -> int:
     from qreason.domains import get_task
     from qreason.explain import explain
     from qreason.learner import Learner
-    from qreason.plots.plans import plot_plans
+    from qreason.runfolder import draw_episode
 
     if Path(args.run).is_file():  # an exported controller: no episodes, the plan it remembers
         return _explain_file(args)
     meta, state = load_checkpoint(args.run)
     learner = Learner.from_state(get_task(meta["domain"], meta.get("plant")), state)
     explanation = explain(learner)
-    if args.format == "json":
-        import json
-
-        print(json.dumps(explanation.to_dict()))
-    else:
-        print(explanation.text(), end="")
-    plans = [explanation.path] if explanation.path is not None else []
-    plans += [p for _, p in sorted(explanation.returns.items()) if p is not None]
-    if plans:
-        variables, values = learner.planner().layout()
-        target = Path(args.draw) if args.draw else Path(args.run) / "explain.png"
-        plot_plans(plans, variables, values, target,
-                   title=f"{learner.task.name}: the plan followed (red) and the ways back to the goal (blue)")
-        if args.format == "text":
-            print(f"drawn to {target}")
+    _print(explanation, args.format)
+    _draw_plans(explanation, learner.planner(), Path(args.draw) if args.draw else Path(args.run) / "explain.png",
+                f"{learner.task.name}: the plan followed (red) and the ways back to the goal (blue)", args.format)
     if explanation.episode is not None:
-        from qreason.plots.episode import plot_episode
-        from qreason.reference import task_reference
-
-        trace, summary = learner.traces[explanation.episode - 1], learner.summaries[explanation.episode - 1]
-        target = Path(args.run) / "explain_episode.png"
-        plot_episode(trace.measured, trace.controls, learner.task.domain, target,
-                     reference=task_reference(learner.task), reward=summary.reward,
-                     wrapped=learner.task.measure_wrapped,
-                     title=f"{learner.task.name}: episode {summary.episode}, the plan explained above")
+        target = draw_episode(learner, explanation.episode, Path(args.run) / "explain_episode.png",
+                              f"{learner.task.name}: episode {explanation.episode}, the plan explained above")
         if args.format == "text":
             print(f"the episode against time drawn to {target}")
     return 0
 
 
 def _explain_file(args: argparse.Namespace) -> int:
-    """Explain a controller file (``qreason export``)."""
-    import json
-
+    """Explain a controller file (``qreason export``): drawn only with ``--draw``."""
     from qreason.controller import Controller
     from qreason.explain import explain_controller
-    from qreason.plots.plans import plot_plans
 
     controller = Controller.load(args.run)
     explanation = explain_controller(controller)
-    print(json.dumps(explanation.to_dict()) if args.format == "json" else explanation.text(), end="\n"
-          if args.format == "json" else "")
+    _print(explanation, args.format)
+    if args.draw:
+        _draw_plans(explanation, controller.planner, Path(args.draw),
+                    f"{controller.task.name}: the plan that worked (red) and the ways back to the goal (blue)",
+                    args.format)
+    return 0
+
+
+def _print(explanation: Explanation, fmt: str) -> None:
+    if fmt == "json":
+        import json
+
+        print(json.dumps(explanation.to_dict()))
+    else:
+        print(explanation.text(), end="")
+
+
+def _draw_plans(explanation: Explanation, planner: Planner, target: Path, title: str, fmt: str) -> None:
+    """The plan and the ways back over the state grid, to ``target`` (nothing when there is no plan)."""
+    from qreason.plots.plans import plot_plans
+
     plans = [explanation.path] if explanation.path is not None else []
     plans += [p for _, p in sorted(explanation.returns.items()) if p is not None]
-    if plans and args.draw:
-        variables, values = controller.planner.layout()
-        plot_plans(plans, variables, values, Path(args.draw),
-                   title=f"{controller.task.name}: the plan that worked (red) and the ways back to the goal (blue)")
-        if args.format == "text":
-            print(f"drawn to {args.draw}")
-    return 0
+    if plans:
+        variables, values = planner.layout()
+        plot_plans(plans, variables, values, target, title=title)
+        if fmt == "text":
+            print(f"drawn to {target}")

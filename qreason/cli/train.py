@@ -7,9 +7,14 @@ import dataclasses
 import json
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from qreason.errors import InputError
 from qreason.io import ensure_dir
+
+if TYPE_CHECKING:
+    from qreason.learner import Learner
+    from qreason.task import Task
 
 #: The options that go with --resume: everything else is the stored run's.
 _WITH_RESUME = ("help", "episodes", "resume", "no_progress")
@@ -102,7 +107,6 @@ def _settings(args: argparse.Namespace):
 
 def run(args: argparse.Namespace) -> int:
     """Train, showing progress, and write the run folder."""
-
     from qreason.checkpoint import store_domain
     from qreason.domainfile import domain_settings
     from qreason.domains import get_task, parse_plant, shipped_domains
@@ -160,20 +164,21 @@ def run(args: argparse.Namespace) -> int:
         meta = {"domain": domain, "plant": plant, "episodes": episodes, "settings": dataclasses.asdict(settings),
                 "init_from": args.init_from}
     ensure_dir(out)
-    if not args.resume:
-        if holds_run(out):
-            if not args.overwrite:
-                raise InputError(f"--out {out} already holds a run; continue it with --resume {out}, or pass "
-                                 "--overwrite to replace it")
-            with RunLock(out):
+    with RunLock(out):  # one writer from here on: clearing, the description's copy, every episode
+        if not args.resume:
+            if holds_run(out):
+                if not args.overwrite:
+                    raise InputError(f"--out {out} already holds a run; continue it with --resume {out}, or pass "
+                                     "--overwrite to replace it")
                 clear_run(out)
-        source = getattr(task, "source", None)
-        if source is not None and args.domain not in shipped_domains():
-            store_domain(out, source, meta)  # the run's own copy: a moved folder resumes and explains
-    with RunLock(out):
+            source = getattr(task, "source", None)
+            if source is not None and args.domain not in shipped_domains():
+                store_domain(out, source, meta)  # the run's own copy: a moved folder resumes and explains
         return _loop(args, learner, task, out, meta, episodes, elapsed)
 
-def _loop(args: argparse.Namespace, learner, task, out: Path, meta: dict, episodes: int, elapsed: float) -> int:
+
+def _loop(args: argparse.Namespace, learner: Learner, task: Task, out: Path, meta: dict, episodes: int,
+          elapsed: float) -> int:
     """Run the episodes left, checkpointing after each, then write the run folder."""
     from tqdm import tqdm
 

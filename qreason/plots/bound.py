@@ -11,23 +11,12 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from qreason.io import atomic_savefig
+from qreason.plots.episode import break_wraps
 
 if TYPE_CHECKING:
     from sim.bound import BoundResult
 
 __all__ = ["plot_bound"]
-
-
-def _break_wraps(theta_deg: np.ndarray) -> np.ndarray:
-    """A copy with NaN where the wrapped angle jumps by more than 180 deg, so no line crosses the plot."""
-    out = np.asarray(theta_deg, dtype=float).copy()
-    jumps = np.flatnonzero(np.abs(np.diff(out)) > 180.0)
-    return np.insert(out, jumps + 1, np.nan)
-
-
-def _break_times(time_s: np.ndarray, theta_deg: np.ndarray) -> np.ndarray:
-    jumps = np.flatnonzero(np.abs(np.diff(np.asarray(theta_deg, dtype=float))) > 180.0)
-    return np.insert(np.asarray(time_s, dtype=float), jumps + 1, np.nan)
 
 
 def bound_figure(result: BoundResult) -> Figure:
@@ -51,7 +40,7 @@ def bound_figure(result: BoundResult) -> Figure:
         (result.replay_theta_rad, {"color": "black", "lw": 0.9, "ls": "--", "label": "simulator replay"}),
     ):
         deg = np.degrees(theta)
-        ax.plot(_break_times(t, deg), _break_wraps(deg), **style)
+        ax.plot(*break_wraps(t, deg, 360.0), **style)
     ax.axhspan(-band, band, color="tab:green", alpha=0.12, label=f"|theta| <= {band:g} deg")
     if result.swing_up_time_s is not None:
         for a in axes:

@@ -14,12 +14,14 @@ from qreason.io import atomic_savefig
 from qreason.quantity import display_scale, display_unit
 from qreason.reference import Reference
 
-__all__ = ["episode_figure", "plot_episode"]
+__all__ = ["episode_figure", "plot_episode", "break_wraps"]
 
 
-def _broken(t: np.ndarray, y: np.ndarray, span: float | None) -> tuple[np.ndarray, np.ndarray]:
-    """``(t, y)`` with a gap where ``y`` wraps around a range of width ``span`` (no line across the plot)."""
-    if span is None or len(y) < 2:
+def break_wraps(t: np.ndarray, y: np.ndarray, span: float | None) -> tuple[np.ndarray, np.ndarray]:
+    """``(t, y)`` with a NaN gap where ``y`` jumps by more than half of ``span``, a wrapped variable
+    crossing its cut (``span`` 360 for degrees), so no line crosses the plot; ``None``: no wrap."""
+    t, y = np.asarray(t, dtype=float), np.asarray(y, dtype=float)
+    if span is None:
         return t, y
     jumps = np.flatnonzero(np.abs(np.diff(y)) > span / 2)
     return np.insert(t, jumps + 1, np.nan), np.insert(y, jumps + 1, np.nan)
@@ -55,11 +57,11 @@ def episode_figure(observations: np.ndarray, controls: np.ndarray, domain: Domai
     for ax, (j, var) in zip(axes, enumerate(domain.variables), strict=False):
         k = display_scale(var.unit)
         span = var.high - var.low if var.name in wrapped and var.low is not None and var.high is not None else None
-        ax.plot(*_broken(t, obs[:, j] * k, None if span is None else span * k), color="tab:blue", lw=1.2,
+        ax.plot(*break_wraps(t, obs[:, j] * k, None if span is None else span * k), color="tab:blue", lw=1.2,
                 label=learned)
         if reference is not None and var.name in reference.variables:
             ref = reference.variables[var.name] * k
-            ax.plot(*_broken(np.arange(len(ref)) * reference.dt_s, ref, None if span is None else span * k),
+            ax.plot(*break_wraps(np.arange(len(ref)) * reference.dt_s, ref, None if span is None else span * k),
                     color="0.35", ls="--", lw=1.0, label=shown)
         ax.set_ylabel(_axis_label(var.name, var.unit))
         ax.grid(alpha=0.3)
