@@ -302,7 +302,15 @@ def _task(meta: Mapping[str, Any], plant: Mapping[str, Any] | None, domain: str 
     kwargs = {**dict(meta.get("plant") or {}), **dict(plant or {})}
     if domain is not None:
         return get_task(domain, kwargs)
-    if "description" in meta:
-        return description_from_text(str(meta["description"]), label="the controller's domain description").task(kwargs)
+    if "description" in meta:  # someone else's file: data only, its plant is never built from it
+        described = description_from_text(str(meta["description"]), label="the controller's domain description")
+        plant_ref = described.plant.get("factory") or f"gymnasium {described.plant.get('gymnasium')}"
+        data_only = dataclasses.replace(described, plant={})  # no factory, no kwargs, no render: nothing imported
+
+        def refuse() -> Any:
+            raise InputError(f"the controller's plant is named by the description inside the file ({plant_ref}), "
+                             "which is not run from a file; pass --domain with a description you trust")
+
+        return dataclasses.replace(data_only.task(), make_plant=refuse)
     return get_task(str(meta["domain"]), kwargs)
 

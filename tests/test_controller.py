@@ -167,3 +167,34 @@ def test_explain_reads_an_exported_controller_without_its_run(cartpole_run, tmp_
     doc = json.loads(capsys.readouterr().out)
     assert doc["plan"]["states"][0] == "-180/zero" and doc["plan"]["states"][-1] == "0/zero"
     assert doc["episode"] is None and doc["phases"] and (tmp_path / "plans.png").stat().st_size > 1000
+
+
+def test_a_controller_files_description_is_data_its_plant_never_built(tmp_path, capsys):
+    """A file from someone else carries a description naming `os:system` as its plant factory: loading,
+    acting and explaining run nothing; evaluating on that plant is refused in one line."""
+    from qreason.checkpoint import ALLOWED
+    from qreason.domains import shipped_path
+    from qreason.safestate import load_state, save_state
+
+    desc = tmp_path / "mine.toml"
+    desc.write_text(shipped_path("cartpole").read_text().replace('name = "cartpole"', 'name = "mine"'))
+    run = tmp_path / "run"
+    assert main(["train", "--domain", str(desc), "--episodes", "4", "--out", str(run), "--no-progress"]) == 0
+    assert main(["export", str(run), "--out", str(tmp_path / "c.npz")]) == 0
+    data = load_state(tmp_path / "c.npz", kind="controller", allowed=ALLOWED)
+    marker = tmp_path / "ran"
+    data["meta"]["description"] = data["meta"]["description"].replace(
+        'factory = "sim.plant:CartPolePlant"', f'factory = "os:system"\nkwargs = {{ command = "touch {marker}" }}'
+    ).replace('render = "sim.plant:render_cartpole"', 'render = "os:system"')
+    assert "os:system" in data["meta"]["description"]
+    save_state(tmp_path / "evil.npz", data, kind="controller", allowed=ALLOWED)  # a valid checksum: forged well
+    controller = Controller.load(tmp_path / "evil.npz")
+    assert controller.act(np.array([-np.pi, 0.0])).shape == (1,)
+    assert main(["explain", str(tmp_path / "evil.npz")]) == 0
+    capsys.readouterr()
+    assert main(["evaluate", str(tmp_path / "evil.npz"), "--episodes", "1"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "not run from a file" in err and "os:system" in err and "\n" not in err
+    assert not marker.exists()
+    # with a description the user trusts, the same file evaluates
+    assert main(["evaluate", str(tmp_path / "evil.npz"), "--episodes", "1", "--domain", str(desc)]) == 0
