@@ -21,6 +21,7 @@ from qreason.records import ExecutionSettings, LearnerSettings
 from qreason.situation import situation_facts
 from qreason.statespace import StateSpace
 from qreason.task import Task
+from qreason.timelimit import TimeLimit
 from qreason.transitions import TransitionTable
 
 __all__ = ["chains", "make_executor", "make_planner"]
@@ -48,13 +49,16 @@ def make_executor(task: Task, execution: ExecutionSettings, circular: Iterable[s
 
 
 def make_planner(settings: LearnerSettings, space: StateSpace, model: QualitativeModel | None,
-                 observed: TransitionTable, rules: Sequence[str] | None = None) -> Planner:
+                 observed: TransitionTable, rules: Sequence[str] | None = None,
+                 time_limit: TimeLimit | None = None) -> Planner:
     """A planner loaded with the state space, the model and the observed transitions.
 
     :param settings: ``transitions`` (``observed``: no continuity hypotheses) and ``rules_dir``.
     :param rules: rule texts that replace ``settings.rules_dir``'s files.
+    :param time_limit: the limit on each grounding and solving call (default: none).
     """
     constants = {"hyp_scope": "none"} if settings.transitions == "observed" else {}
-    planner = Planner(rules_dir=settings.rules_dir if rules is None else None, constants=constants, rules=rules)
+    planner = Planner(rules_dir=settings.rules_dir if rules is None else None, constants=constants, rules=rules,
+                      time_limit=time_limit or TimeLimit())
     planner.add_facts(situation_facts(space, model, observed))
     return planner

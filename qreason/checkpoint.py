@@ -86,7 +86,8 @@ def load_checkpoint(folder: str | os.PathLike[str], option: str = "--resume") ->
         if (Path(folder) / OLD_CHECKPOINT).is_file():
             raise InputError(f"{folder} holds only {OLD_CHECKPOINT}, the pickle format of older qreason versions, "
                              "which is never loaded (unpickling can run code); train the run again")
-        raise InputError(f"{folder} holds no {CHECKPOINT}; {option} takes the folder of a `qreason train` run")
+        raise InputError(f"{folder} holds no {CHECKPOINT}: not the folder of a `qreason train` run that finished an "
+                         f"episode; {option} takes such a folder")
     data = load_state(path, kind="checkpoint", allowed=ALLOWED)
     if not (isinstance(data, dict) and isinstance(data.get("meta"), dict) and isinstance(data.get("learner"), dict)):
         raise InputError(f"{path} is not a qreason checkpoint (no meta and learner state); start a new run instead")

@@ -104,7 +104,7 @@ class Controller:
 
     @classmethod
     def load(cls, path: str | os.PathLike[str], *, plant: Mapping[str, Any] | None = None,
-             domain: str | None = None, seed: int = 0) -> Controller:
+             domain: str | None = None, seed: int = 0, trust: bool = False) -> Controller:
         """The controller in a run folder (its checkpoint) or an exported file.
 
         :param path: a ``qreason train`` run folder, or a file written by :meth:`save`.
@@ -112,13 +112,15 @@ class Controller:
         :param domain: a domain (shipped name or description file) to act in instead of the saved
             one; it must have the same variables and controls.
         :param seed: see the class.
+        :param trust: the user trusts the description the file or folder carries: its plant may be
+            built even if it names code no installed package registers (``--trust``).
         :raises InputError: not a run folder or a controller file, or one that cannot be trusted.
         """
         p = Path(path)
         if p.is_dir():
-            meta, state = load_checkpoint(p, "Controller.load")
+            meta, state = load_checkpoint(p, "export, evaluate and Controller.load")
             meta = _portable(meta)
-            task = _task(meta, plant, domain)
+            task = _task(meta, plant, domain, trust)
             knowledge = knowledge_of(state, task)
         else:
             if not p.is_file():
@@ -128,7 +130,7 @@ class Controller:
             if not isinstance(data, dict) or not {"meta", "knowledge"} <= set(data):
                 raise InputError(f"{p} is not a qreason controller (no meta and knowledge); export it again")
             meta, knowledge = data["meta"], data["knowledge"]
-            task = _task(meta, plant, domain)
+            task = _task(meta, plant, domain, trust)
         return cls(task, knowledge, meta if plant is None else {**meta, "plant": {**meta.get("plant", {}), **plant}},
                    seed)
 
@@ -295,22 +297,39 @@ def _portable(meta: Mapping[str, Any]) -> dict[str, Any]:
     return out
 
 
-def _task(meta: Mapping[str, Any], plant: Mapping[str, Any] | None, domain: str | None) -> Task:
+def _task(meta: Mapping[str, Any], plant: Mapping[str, Any] | None, domain: str | None, trust: bool) -> Task:
     from qreason.domainfile import description_from_text
     from qreason.domains import get_task
 
     kwargs = {**dict(meta.get("plant") or {}), **dict(plant or {})}
     if domain is not None:
-        return get_task(domain, kwargs)
-    if "description" in meta:  # someone else's file: data only, its plant is never built from it
-        described = description_from_text(str(meta["description"]), label="the controller's domain description")
+        return get_task(domain, kwargs, trust)
+    if "description" in meta:  # someone else's file: its plant is built only from registered code, or trusted
+        described = description_from_text(str(meta["description"]), label="the controller's domain description",
+                                          trust=trust)
+        if trust or _registered_only(described.plant):
+            return described.task(kwargs or None)
         plant_ref = described.plant.get("factory") or f"gymnasium {described.plant.get('gymnasium')}"
         data_only = dataclasses.replace(described, plant={})  # no factory, no kwargs, no render: nothing imported
 
         def refuse() -> Any:
             raise InputError(f"the controller's plant is named by the description inside the file ({plant_ref}), "
-                             "which is not run from a file; pass --domain with a description you trust")
+                             "which no installed package registers; pass --trust if you trust the file, or --domain "
+                             "with a description you trust")
 
         return dataclasses.replace(data_only.task(), make_plant=refuse)
-    return get_task(str(meta["domain"]), kwargs)
+    return get_task(str(meta["domain"]), kwargs, trust)
 
+
+def _registered_only(plant: Mapping[str, Any]) -> bool:
+    """Whether a description's ``[plant]`` names only code installed packages register."""
+    from qreason.description import check_gym_id, registered_refs
+
+    refs = [plant[k] for k in ("factory", "render") if k in plant]
+    if not set(refs) <= registered_refs():
+        return False
+    try:
+        check_gym_id(str(plant.get("gymnasium", "")), trusted=False)
+    except InputError:
+        return False
+    return True

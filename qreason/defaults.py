@@ -8,7 +8,14 @@
 from __future__ import annotations
 
 __all__ = ["MAX_TIME_S", "MAX_TIME_STEPS", "STUCK_STEPS", "EXPERIMENT_HOLD_S", "SWITCH_TOLERANCE", "PAST_BAND",
-           "DEPTH"]
+           "DEPTH", "MAX_EPISODE_STEPS", "MAX_EPISODES"]
+
+#: The longest episode a description or plant may ask for (a trace of a few variables at this
+#: length is tens of MB; 1e10 steps would ask numpy for 75 GiB).
+MAX_EPISODE_STEPS = 1_000_000
+
+#: The most episodes one command may run (``train``, ``evaluate``, ``bench``).
+MAX_EPISODES = 1_000_000
 
 #: Infinite time estimates are capped here in the priority's eq. (1), so the gradient stays finite
 #: (seconds: the executor's own default, 1000 control periods at 50 Hz).

@@ -10,6 +10,12 @@ step, a weaker motor) keeps the domain true to it. ``render`` is then called wit
 arguments as the factory (``render(obs, **kwargs)``). :func:`domain_settings` applies the
 description's ``[learner]`` and ``[execution]`` tables to a run's settings.
 
+A description is data, except the code it names: ``factory``, ``render`` and a gymnasium id's
+``module:`` prefix are imported and called. Only references registered as entry points of the
+group ``qreason.plants`` (installed packages: the shipped plants are registered by qreason's own
+``pyproject.toml``) are imported from a description as it comes; any other reference is refused in
+one line unless the description was loaded with ``trust=True`` (``--trust`` on the command line).
+
 >>> # task = load_description("cartpole.toml").task({"pole_length_m": 2.0})
 """
 
@@ -24,26 +30,66 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+from qreason.defaults import MAX_EPISODE_STEPS
 from qreason.domain import Domain
 from qreason.errors import InputError
 from qreason.expression import Expression
 from qreason.records import LearnerSettings
 from qreason.task import Plant, Task
 
-__all__ = ["REF", "resolve_ref", "DescribedTask", "DomainDescription", "domain_settings", "no_plant"]
+__all__ = ["REF", "PLANTS_GROUP", "registered_refs", "untrusted", "check_gym_id", "resolve_ref", "DescribedTask",
+           "DomainDescription", "domain_settings", "no_plant"]
 
 #: A ``package.module:name`` reference (a plant factory, a render function).
 REF = re.compile(r"^[A-Za-z_][\w.]*:[A-Za-z_]\w*$")
 
+#: The entry point group of the plant factories and render functions a description may name
+#: without ``--trust`` (``[project.entry-points."qreason.plants"]`` in a package's pyproject).
+PLANTS_GROUP = "qreason.plants"
 
-def resolve_ref(ref: str, where: str) -> Any:
+
+def registered_refs() -> frozenset[str]:
+    """The ``package.module:name`` references registered in the :data:`PLANTS_GROUP` entry points."""
+    from importlib.metadata import entry_points
+
+    return frozenset(ep.value.replace(" ", "") for ep in entry_points(group=PLANTS_GROUP))
+
+
+def untrusted(where: str, what: str) -> InputError:
+    """The one-line refusal of code a description names that is neither registered nor trusted."""
+    return InputError(f"{where}: {what} is not a registered plant (entry point group {PLANTS_GROUP!r}) and a "
+                      "description from a file runs no other code; pass --trust if you trust this file "
+                      "(trust=True from Python)")
+
+
+def check_gym_id(env_id: str, trusted: bool) -> None:
+    """Refuse a gymnasium id ``module:Env-v0`` whose module is neither trusted nor a registered package.
+
+    :param env_id: the id; one without ``module:`` names a registered environment and imports nothing.
+    :param trusted: the description is trusted.
+    :raises InputError: the module would be imported without trust.
+    """
+    module, sep, _ = env_id.partition(":")
+    if not sep or trusted:
+        return
+    packages = {ref.partition(":")[0].split(".")[0] for ref in registered_refs()}
+    if module.split(".")[0] not in packages:
+        raise untrusted("plant.gymnasium", f"the module {module!r} of {env_id!r}")
+
+
+def resolve_ref(ref: str, where: str, trusted: bool = False) -> Any:
     """The object a ``package.module:name`` reference names.
 
     :param ref: the reference.
     :param where: the field it comes from.
+    :param trusted: import any reference (the user trusts the description); otherwise only the
+        :func:`registered_refs`.
+    :raises InputError: a malformed, unregistered (without trust) or unimportable reference.
     """
     if not isinstance(ref, str) or not REF.match(ref):
         raise InputError(f"{where}: {ref!r} must read 'package.module:name'")
+    if not trusted and ref not in registered_refs():
+        raise untrusted(where, repr(ref))
     module, _, name = ref.partition(":")
     try:
         return getattr(importlib.import_module(module), name)
@@ -83,6 +129,8 @@ class DomainDescription:
     :param source: the file it was read from.
     :param summary: the one-line ``description``.
     :param reference: ``[reference] file``, resolved against the description's folder.
+    :param trusted: the user trusts the file: its plant factory and render may name any code
+        (otherwise only :func:`registered_refs`).
     """
 
     domain: Domain
@@ -93,6 +141,7 @@ class DomainDescription:
     source: str | None = None
     summary: str = ""
     reference: str | None = None
+    trusted: bool = False
 
     def plant_kwargs(self, overrides: Mapping[str, Any] | None = None) -> dict[str, Any]:
         """The plant's keyword arguments: ``[plant] kwargs`` updated by ``overrides``."""
@@ -107,9 +156,14 @@ class DomainDescription:
         if "gymnasium" in self.plant:
             from qreason.gym_adapter import GymPlant, make_env
 
+            check_gym_id(str(self.plant["gymnasium"]), self.trusted)
             env = make_env(self.plant["gymnasium"], self.task_fields["episode_steps"], **kwargs)
             return GymPlant(env, self.domain, self.observe, dict(self.task_fields["speed_limits"]))
-        plant = resolve_ref(self.plant["factory"], "plant.factory")(**kwargs)
+        factory = resolve_ref(self.plant["factory"], "plant.factory", self.trusted)
+        if not callable(factory):
+            raise InputError(f"plant.factory: {self.plant['factory']!r} is not callable; name a class or function "
+                             "that returns the plant")
+        plant = factory(**kwargs)
         if self.observe is None:
             return plant
         from qreason.gym_adapter import ObservedPlant
@@ -127,7 +181,9 @@ class DomainDescription:
             numbers the description cannot take.
         """
         render_ref = self.plant.get("render")
-        render = resolve_ref(render_ref, "plant.render") if render_ref else None
+        render = resolve_ref(render_ref, "plant.render", self.trusted) if render_ref else None
+        if render is not None and not callable(render):
+            raise InputError(f"plant.render: {render_ref!r} is not callable; name a function observation -> image")
         kwargs = self.plant_kwargs(overrides)
         domain, fields = self.domain, dict(self.task_fields)
         if kwargs:
@@ -209,8 +265,10 @@ def _described(plant: Any, domain: Domain, fields: dict[str, Any], where: str) -
         fields["terminated_step_reward"] = _finite(spec["terminated_step_reward"], f"{bad}terminated_step_reward")
     if "episode_steps" in spec:
         steps = spec["episode_steps"]
-        if isinstance(steps, bool) or not isinstance(steps, int | float) or steps != int(steps) or steps < 2:
-            raise InputError(f"{bad}episode_steps must be a whole number >= 2, got {steps!r}")
+        if (isinstance(steps, bool) or not isinstance(steps, int | float) or not math.isfinite(steps)
+                or steps != int(steps) or not 2 <= steps <= MAX_EPISODE_STEPS):
+            raise InputError(f"{bad}episode_steps must be a whole number from 2 to {MAX_EPISODE_STEPS:,}, "
+                             f"got {steps!r}")
         fields["episode_steps"] = int(steps)
     return domain, fields
 

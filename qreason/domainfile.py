@@ -15,7 +15,8 @@ Schema (numbers may be written as constant expressions: ``"-pi"``, ``"radians(2)
 
     [plant]                        # exactly one of `gymnasium` and `factory`
     gymnasium = "Pendulum-v1"      # a gymnasium id; its action space must be a Box
-    factory = "pkg.module:Class"   # or a callable returning a qreason.task.Plant
+    factory = "pkg.module:Class"   # or a callable returning a qreason.task.Plant; registered in the
+                                   # entry point group qreason.plants, or the file trusted (--trust)
     kwargs = {}                    # keyword arguments of gymnasium.make / the factory
     render = "pkg.module:draw"     # optional: observation -> RGB image (the run folder's strip)
 
@@ -97,6 +98,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from qreason.defaults import MAX_EPISODE_STEPS
 from qreason.description import REF, DescribedTask, DomainDescription, domain_settings, no_plant
 from qreason.domain import ControlVariable, Domain, Variable
 from qreason.errors import InputError
@@ -186,8 +188,8 @@ def parse_description(data: Mapping[str, Any], source: str | None = None) -> Dom
     if dt_s <= 0:
         raise InputError(f"dt_s: must be > 0, got {dt_s}")
     steps = data.get("episode_steps", None)
-    if not isinstance(steps, int) or isinstance(steps, bool) or steps < 2:
-        raise InputError(f"episode_steps: expected a whole number >= 2, got {steps!r}")
+    if not isinstance(steps, int) or isinstance(steps, bool) or not 2 <= steps <= MAX_EPISODE_STEPS:
+        raise InputError(f"episode_steps: expected a whole number from 2 to {MAX_EPISODE_STEPS:,}, got {steps!r}")
     induce = _table(data, "induce", "", required=True)
     _check_keys(induce, ("dependents", "conditional"), "induce.")
     dependents = induce.get("dependents")
@@ -372,10 +374,12 @@ def _settings(data: Mapping[str, Any]) -> dict[str, dict[str, Any]]:
     return out
 
 
-def load_description(path: str | Path) -> DomainDescription:
+def load_description(path: str | Path, trust: bool = False) -> DomainDescription:
     """Read and validate a description file.
 
     :param path: the ``.toml`` file.
+    :param trust: the user trusts the file: its ``[plant]`` may name any code to import and call
+        (otherwise only the registered plants, :func:`qreason.description.registered_refs`).
     :raises InputError: a missing or unreadable file, bad TOML, or a bad field.
     """
     p = Path(path)
@@ -383,14 +387,16 @@ def load_description(path: str | Path) -> DomainDescription:
         text = p.read_text(encoding="utf-8")
     except OSError as exc:
         raise InputError(f"cannot read domain description {p}: {exc.strerror}") from exc
-    return description_from_text(text, str(p.resolve()), p.name)
+    return description_from_text(text, str(p.resolve()), p.name, trust)
 
 
-def description_from_text(text: str, source: str | None = None, label: str = "the description") -> DomainDescription:
+def description_from_text(text: str, source: str | None = None, label: str = "the description",
+                          trust: bool = False) -> DomainDescription:
     """Validate a description given as TOML text (a file's, or the copy an exported controller carries).
 
     :param source: the file it came from (``None``: none; ``[reference] file`` then stays as written).
     :param label: what the one-line error names (``mine.toml``).
+    :param trust: the user trusts it (see :func:`load_description`).
     :raises InputError: bad TOML, or a bad field.
     """
     try:
@@ -398,7 +404,7 @@ def description_from_text(text: str, source: str | None = None, label: str = "th
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"{label}: not valid TOML: {exc}") from exc
     try:
-        return parse_description(data, source)
+        return dataclasses.replace(parse_description(data, source), trusted=trust)
     except InputError as exc:
         raise InputError(f"{label}: {exc}") from exc
 

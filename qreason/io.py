@@ -15,6 +15,8 @@ from typing import Any
 
 import numpy as np
 
+from qreason.errors import InputError
+
 __all__ = [
     "atomic_path",
     "atomic_write_text",
@@ -27,7 +29,6 @@ __all__ = [
 
 def ensure_dir(path: str | os.PathLike[str]) -> Path:
     """Create the folder ``path`` (and parents); raise ``InputError`` if it cannot be written."""
-    from qreason.errors import InputError
 
     folder = Path(path)
     try:
@@ -44,10 +45,15 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     """Yield a temporary path next to ``path``; on success rename it to ``path``, else delete it.
 
     The temporary name keeps the suffix of ``path`` so libraries that pick a format from the
-    suffix (matplotlib, numpy) still do the right thing.
+    suffix (matplotlib, numpy) still do the right thing. A write the system refuses (a full disk,
+    a read-only folder, a missing one) is an :class:`InputError` naming ``path``, the temporary
+    file removed and ``path`` as it was.
     """
     target = Path(path)
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{target.stem}.", suffix=target.suffix, dir=target.parent)
+    try:
+        fd, tmp_name = tempfile.mkstemp(prefix=f".{target.stem}.", suffix=target.suffix, dir=target.parent)
+    except OSError as exc:
+        raise _unwritable(target, exc) from exc
     os.close(fd)
     tmp = Path(tmp_name)
     umask = os.umask(0)
@@ -56,10 +62,17 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     try:
         yield tmp
         os.replace(tmp, target)
-    except BaseException:
+    except BaseException as exc:
         with contextlib.suppress(FileNotFoundError):
             tmp.unlink()
+        if isinstance(exc, OSError):
+            raise _unwritable(target, exc) from exc
         raise
+
+
+def _unwritable(target: Path, exc: OSError) -> InputError:
+    reason = exc.strerror or str(exc)
+    return InputError(f"cannot write {target}: {reason}; free space or choose another folder (the file is as it was)")
 
 
 def atomic_write_text(path: str | os.PathLike[str], text: str) -> Path:

@@ -41,7 +41,8 @@ from qreason.samples import Samples
 from qreason.situation import situation_facts
 from qreason.statespace import StateSpace
 from qreason.switching import SwitchingLandmark
-from qreason.task import Task
+from qreason.task import Plant, Task
+from qreason.timelimit import TimeLimit
 from qreason.transitions import TransitionTable
 
 __all__ = ["LearnerSettings", "EpisodeSummary", "Learner"]
@@ -83,7 +84,8 @@ class Learner:
         self.model_check: float | None = None  # a carried-over model stands while this share of labels agree
         self.transferred_from: dict[str, Any] | None = None  # where carried-over knowledge came from
         # rebuilt, never saved
-        self._plant = task.make_plant()
+        self._plant: Plant | None = None  # built at the first episode (explaining a run builds none)
+        self.time_limit = TimeLimit()  # on each grounding and solving call (--time-limit); not saved
         self._planner: Planner | None = None
         self._planner_key: tuple | None = None
         self._cache: CachedPlans | None = None
@@ -123,7 +125,7 @@ class Learner:
         return learner
 
     # -- checkpoints ---------------------------------------------------------------------------
-    _TRANSIENT = ("task", "_planner", "_planner_key", "_plant", "_cache", "_cached_pairs")
+    _TRANSIENT = ("task", "_planner", "_planner_key", "_plant", "_cache", "_cached_pairs", "time_limit")
 
     def state(self) -> dict[str, Any]:
         """Everything needed to continue the run (the random generator's state included).
@@ -146,6 +148,13 @@ class Learner:
         learner = cls(task, state["settings"])
         learner.__dict__.update(state)
         return learner
+
+    @property
+    def plant(self) -> Plant:
+        """The plant episodes run on, built from the task on first use."""
+        if self._plant is None:
+            self._plant = self.task.make_plant()
+        return self._plant
 
     @property
     def circular(self) -> set[str]:
@@ -183,7 +192,7 @@ class Learner:
                 execution = replace(execution, hold="bang-bang")  # the full-scale hold teaches the field first
             trace = PlannedEpisode(
                 self.task, self.space, self.model, self._plans_source(), self.executor(),
-                execution, self.rng, plant=self._plant, preferred=preferred,
+                execution, self.rng, plant=self.plant, preferred=preferred,
             ).run()
         self._feedback(trace)
         if trace.kind == "planned":
@@ -258,7 +267,7 @@ class Learner:
     def _experiment(self) -> EpisodeTrace:
         """One episode of random controls held for random durations (:func:`~qreason.experiment.random_episode`)."""
         previous = [t.controls[0] for t in self.traces if t.kind == "experiment"][-1:]
-        trace, _ = random_episode(self.task, self._plant, self.rng, previous[0] if previous else None,
+        trace, _ = random_episode(self.task, self.plant, self.rng, previous[0] if previous else None,
                                   alternate=self.settings.alternate_experiments)
         return trace
 
@@ -379,7 +388,7 @@ class Learner:
         observed = TransitionTable(observed={p: dict(a) for p, a in self.transitions.observed.items()})
         key = (self.space, self.model)  # equal spaces and models give the same facts
         if self._planner is None or key != self._planner_key:
-            planner = make_planner(self.settings, self.space, self.model, observed)
+            planner = make_planner(self.settings, self.space, self.model, observed, time_limit=self.time_limit)
             self._planner, self._planner_key = planner, key
             self._cache = CachedPlans(planner)
             self._cached_pairs = set(observed.observed)

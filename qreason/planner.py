@@ -37,6 +37,7 @@ from qreason.facts import Assumed, Edge, Fact, Label, QValueF, Refuted, Rejected
 from qreason.plans import Knowledge, Plan, PlanStep, Timing
 from qreason.records import Pair
 from qreason.rules import rule_files
+from qreason.timelimit import TimeLimit
 from qreason.transitions import TransitionTable
 
 __all__ = ["Planner", "CachedPlans"]
@@ -63,12 +64,15 @@ class Planner:
     :param constants: ``#const`` overrides, e.g. ``{"hyp_scope": "all"}``.
     :param rules: the rules as program texts, instead of ``rules_dir``'s files (an exported
         controller carries the rules it was trained with).
+    :param time_limit: a wall-clock limit on each grounding and solving call
+        (:class:`~qreason.timelimit.TimeLimit`; default: none).
     """
 
     rules_dir: str | os.PathLike[str] | None = None
     facts: Sequence[str | os.PathLike[str]] = ()
     constants: dict[str, str] = field(default_factory=dict)
     rules: Sequence[str] | None = None
+    time_limit: TimeLimit = field(default_factory=TimeLimit)
     timing: Timing = field(default_factory=Timing, init=False)
 
     def __post_init__(self) -> None:
@@ -149,7 +153,8 @@ class Planner:
                 ctl.load(str(path))
             for text in self._texts:
                 ctl.add("base", [], text)
-            ctl.ground([("base", [])])
+            with self.time_limit.grounding("the rules and facts"):
+                ctl.ground([("base", [])])
         except RuntimeError as exc:
             raise InputError(f"cannot load the program: {self._first_message(exc)}") from exc
         self._ctl = ctl
@@ -170,7 +175,8 @@ class Planner:
         ctl = self._control()
         if depth > self._depth:
             start = time.perf_counter()
-            ctl.ground([("step", [clingo.Number(k)]) for k in range(self._depth + 1, depth + 1)])
+            with self.time_limit.grounding(f"plan steps {self._depth + 1}..{depth}"):
+                ctl.ground([("step", [clingo.Number(k)]) for k in range(self._depth + 1, depth + 1)])
             self._ground_s += time.perf_counter() - start
             self._depth = depth
 
@@ -255,9 +261,8 @@ class Planner:
         if known is not None:
             return known
         self._set_query(None, goal, 0, barred)
-        with self._control().solve(yield_=True) as handle:
-            for model in handle:  # exactly one: without init nothing is chosen
-                return self._read(model, goal, barred, _ALL)
+        for model in self.time_limit.models(self._control()):  # exactly one: without init nothing is chosen
+            return self._read(model, goal, barred, _ALL)
         raise RuntimeError("the rules have no answer set without a query; check the edited rules")
 
     def _cached(self, goal: str, barred: frozenset[Pair], wanted: tuple[str, ...]) -> Knowledge | None:
@@ -346,15 +351,16 @@ class Planner:
         move = self._move
         found: list[Plan] = []
         truncated = False
-        with self._control().solve(yield_=True) as handle:
-            for model in handle:
-                if steps is None:  # the edges are the same in every model: read them from the first
-                    steps = self._plan_steps(self._read(model, goal, barred, _PLAN))
-                path = sorted(move(sym) for sym in model.symbols(shown=True))
-                found.append(Plan(tuple(steps[(src, dst)] for _, src, dst in path)))
-                if max_plans is not None and len(found) >= max_plans:
-                    truncated = True
-                    break
+        models = self.time_limit.models(self._control())
+        for model in models:
+            if steps is None:  # the edges are the same in every model: read them from the first
+                steps = self._plan_steps(self._read(model, goal, barred, _PLAN))
+            path = sorted(move(sym) for sym in model.symbols(shown=True))
+            found.append(Plan(tuple(steps[(src, dst)] for _, src, dst in path)))
+            if max_plans is not None and len(found) >= max_plans:
+                truncated = True
+                break
+        models.close()  # the solve handle is closed before the next query
         found.sort(key=Plan.sort_key)
         self.timing = Timing(self._ground_s - grounded, time.perf_counter() - start, len(found), truncated)
         return found

@@ -3,10 +3,12 @@
 After every episode the learner's state (and that of its random generator) is saved to
 ``checkpoint.npz`` (:mod:`qreason.checkpoint`: the safe format, no pickle), so ``qreason train
 --resume DIR`` continues exactly where the run stopped.
-At the end (and at every checkpoint, cheaply) the folder holds:
+At every checkpoint ``summary.json`` is written too (``"complete": false``); at the end the folder
+holds the files below, ``summary.json`` written last with ``"complete": true``, so a folder whose
+final write failed (a full disk) never looks finished:
 
-* ``summary.json``: ``episode_rewards``, ``balanced``, ``first_balanced_episode`` (1-based or
-  ``null``), ``seed``, ``wall_time_s``, the settings, and the final model as text;
+* ``summary.json``: ``complete``, ``episode_rewards``, ``balanced``, ``first_balanced_episode``
+  (1-based or ``null``), ``seed``, ``wall_time_s``, the settings, and the final model as text;
 * ``model.json``, ``model.txt``, ``model.lp`` (and ``model.png``);
 * ``transitions.lp``: every fact of the final situation, replayable with ``qreason plan --facts``;
 * ``plans.jsonl``: one line per plan chosen, with its episode and how it ended;
@@ -25,6 +27,7 @@ At the end (and at every checkpoint, cheaply) the folder holds:
 from __future__ import annotations
 
 import json
+import logging
 import os
 from pathlib import Path
 from typing import Any
@@ -36,8 +39,10 @@ from qreason.errors import InputError
 from qreason.io import atomic_save_npz, atomic_write_json, atomic_write_text, ensure_dir
 from qreason.learner import Learner
 
-__all__ = ["CHECKPOINT", "RUN_FILES", "save_checkpoint", "load_checkpoint", "write_run", "summary_of", "holds_run",
-           "clear_run", "RunLock", "draw_episode"]
+log = logging.getLogger(__name__)
+
+__all__ = ["CHECKPOINT", "RUN_FILES", "save_checkpoint", "load_checkpoint", "write_run", "write_summary", "summary_of",
+           "holds_run", "clear_run", "RunLock", "draw_episode"]
 
 #: Every file a run (and ``qreason explain``) writes into its folder.
 RUN_FILES = ("summary.json", "model.json", "model.txt", "model.lp", "model.png", "transitions.lp", "plans.jsonl",
@@ -106,12 +111,16 @@ def _alive(pid: int) -> bool:
         return True
     return True
 
-def summary_of(learner: Learner, wall_time_s: float, meta: dict[str, Any]) -> dict[str, Any]:
-    """The ``summary.json`` document."""
+def summary_of(learner: Learner, wall_time_s: float, meta: dict[str, Any], complete: bool = True) -> dict[str, Any]:
+    """The ``summary.json`` document.
+
+    :param complete: every file of the run folder is written (``False``: a checkpoint's summary).
+    """
     rewards = [s.reward for s in learner.summaries]
     balanced = [s.balanced for s in learner.summaries]
     first = next((s.episode for s in learner.summaries if s.balanced), None)
     return {
+        "complete": complete,
         "domain": meta.get("domain"),
         "seed": learner.settings.seed,
         "episodes": len(rewards),
@@ -141,10 +150,9 @@ def summary_of(learner: Learner, wall_time_s: float, meta: dict[str, Any]) -> di
 
 def write_run(learner: Learner, out: str | os.PathLike[str], wall_time_s: float, meta: dict[str, Any],
               figures: bool = True) -> dict[str, Any]:
-    """Write every file of the run folder (see the module docstring); returns the summary."""
+    """Write every file of the run folder (see the module docstring), ``summary.json`` last; returns the summary."""
     folder = ensure_dir(out)
-    summary = summary_of(learner, wall_time_s, meta)
-    atomic_write_json(folder / "summary.json", summary)
+    write_summary(learner, folder, wall_time_s, meta, complete=False)  # until the rest is written
     if learner.model is not None:
         learner.model.save_json(folder / "model.json")
         text = learner.model.to_text()
@@ -181,6 +189,14 @@ def write_run(learner: Learner, out: str | os.PathLike[str], wall_time_s: float,
         atomic_write_json(folder / "transfer.json", transfer_report(learner))
     if figures:
         _figures(learner, folder)
+    return write_summary(learner, folder, wall_time_s, meta)
+
+
+def write_summary(learner: Learner, out: str | os.PathLike[str], wall_time_s: float, meta: dict[str, Any],
+                  complete: bool = True) -> dict[str, Any]:
+    """Write ``summary.json`` (atomically) and return it; ``complete=False`` after a checkpoint."""
+    summary = summary_of(learner, wall_time_s, meta, complete)
+    atomic_write_json(Path(out) / "summary.json", summary)
     return summary
 
 
@@ -214,7 +230,15 @@ def _figures(learner: Learner, folder: Path) -> None:
         obs = learner.traces[-1].observations
         picks = np.linspace(0, len(obs) - 1, 10).astype(int)
         dt = learner.task.domain.dt_s
-        plot_episode_strip([render(obs[i]) for i in picks], [i * dt for i in picks], folder / "episode_strip.png")
+        try:
+            frames = [np.asarray(render(obs[i])) for i in picks]
+            if any(f.ndim != 3 or f.shape[-1] not in (3, 4) for f in frames):
+                raise ValueError(f"it returned an array of shape {frames[0].shape}, not an RGB image")
+        except Exception as exc:  # the render is the description's code: a fault leaves the strip out, said once
+            log.warning("plant.render failed (%s: %s); episode_strip.png not drawn", type(exc).__name__, exc)
+            (folder / "episode_strip.png").unlink(missing_ok=True)  # never a stale strip of an earlier episode
+            return
+        plot_episode_strip(frames, [i * dt for i in picks], folder / "episode_strip.png")
 
 
 def draw_episode(learner: Learner, episode: int, path: Path, title: str) -> Path:

@@ -114,7 +114,7 @@ def plan_shape(space: StateSpace, plan: list[str] | None) -> list[list[int]] | N
 
 def transfer_learner(
     meta: dict[str, Any], state: dict[str, Any], target: Task, settings: LearnerSettings, folder: str,
-    model_check: float = MODEL_CHECK, retry_shortest: bool = True,
+    model_check: float = MODEL_CHECK, retry_shortest: bool = True, trust: bool = False,
 ) -> Learner:
     """A learner for ``target`` that starts from a finished run's qualitative knowledge.
 
@@ -130,11 +130,12 @@ def transfer_learner(
         reaches the goal by a loop-free way shorter than the remembered plan with no step turning
         short of its landmark, the switching landmarks are dropped and that episode becomes the
         plan that worked. ``False``: keep the plan and landmarks, re-checked (``--keep-plan``).
+    :param trust: the user trusts the source run's description (``--trust``).
     :raises InputError: the source has no model yet, or its domain is not compatible.
     """
     if state.get("model") is None or state.get("space") is None:
         raise InputError(f"{folder}: the run has no model yet; --init-from needs a run past its experimentation")
-    source_task = get_task(meta["domain"], meta.get("plant"))
+    source_task = get_task(meta["domain"], meta.get("plant"), trust)
     problems = compatibility_problems(source_task, target)
     if problems:
         raise InputError(f"--init-from {folder}: its domain {meta['domain']!r} does not match {target.name!r} "

@@ -126,7 +126,7 @@ def test_export_and_evaluate_refuse_bad_input_in_one_line(cartpole_run, tmp_path
         (["export", str(run), "--out", str(tmp_path / "missing" / "c.npz")], "does not exist"),
         (["evaluate", str(run / "summary.json")], "not a readable qreason state file"),
         (["evaluate", str(run / "checkpoint.npz")], "not a controller"),
-        (["evaluate", str(exported), "--episodes", "0"], "--episodes must be >= 1"),
+        (["evaluate", str(exported), "--episodes", "0"], "--episodes must be from 1 to 1,000,000"),
         (["evaluate", str(exported), "--domain", "pendulum"], "act in a domain like it"),
     ]
     for argv, message in cases:
@@ -194,7 +194,7 @@ def test_a_controller_files_description_is_data_its_plant_never_built(tmp_path, 
     capsys.readouterr()
     assert main(["evaluate", str(tmp_path / "evil.npz"), "--episodes", "1"]) == 2
     err = capsys.readouterr().err.strip()
-    assert "not run from a file" in err and "os:system" in err and "\n" not in err
+    assert "no installed package registers" in err and "os:system" in err and "--trust" in err and "\n" not in err
     assert not marker.exists()
     # with a description the user trusts, the same file evaluates
     assert main(["evaluate", str(tmp_path / "evil.npz"), "--episodes", "1", "--domain", str(desc)]) == 0

@@ -105,7 +105,7 @@ def test_a_plant_that_fails_or_describes_nonsense_gives_one_line(tmp_path, monke
     path = tmp_path / "probe.toml"
     path.write_text(text, encoding="utf-8")
     with pytest.raises(InputError, match=message) as err:
-        get_task(str(path), kwargs)
+        get_task(str(path), kwargs, trust=True)
     assert "\n" not in str(err.value)
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 
+from qreason.cli.options import add_trust
 from qreason.domainfile import load_description
 from qreason.domains import shipped_domains, shipped_path
 
@@ -19,12 +20,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--show", metavar="NAME", default=None, help="print this description's file")
     p.add_argument("--check", metavar="NAME|FILE.toml", default=None,
                    help="validate a description and step its plant once (exit 2 with one line naming the problem)")
+    add_trust(p)
     p.set_defaults(func=run)
 
 
-def check(name_or_path: str) -> str:
+def check(name_or_path: str, trust: bool = False) -> str:
     """Validate a description, build its plant, reset it and step it once with the neutral controls.
 
+    :param trust: the user trusts the description (its plant may name any code).
     :returns: one line saying what was checked.
     :raises InputError: the first problem, naming the field or the plant's fault.
     """
@@ -33,7 +36,7 @@ def check(name_or_path: str) -> str:
     from qreason.domains import get_task
     from qreason.errors import InputError
 
-    task = get_task(name_or_path)
+    task = get_task(name_or_path, trust=trust)
     domain = task.domain
     try:
         plant = task.make_plant()
@@ -77,7 +80,7 @@ def run(args: argparse.Namespace) -> int:
         print(shipped_path(args.show).read_text(encoding="utf-8"), end="")
         return 0
     if args.check:
-        print(check(args.check))
+        print(check(args.check, args.trust))
         return 0
     found = shipped_domains()
     width = max(len(n) for n in found)

@@ -6,6 +6,8 @@ import argparse
 import json
 import math
 
+from qreason.cli.options import add_trust, check_episodes
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``evaluate`` parser."""
@@ -25,6 +27,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="choose among equally short new plans at random (seeded), as training does; "
                    "default: always the first in the canonical order")
     p.add_argument("--json", action="store_true", help="print the result as one JSON object")
+    add_trust(p)
     p.set_defaults(func=run)
 
 
@@ -47,12 +50,11 @@ def run(args: argparse.Namespace) -> int:
 
     from qreason.controller import Controller
     from qreason.domains import parse_plant
-    from qreason.errors import InputError
 
-    if args.episodes < 1:
-        raise InputError(f"--episodes must be >= 1, got {args.episodes}")
+    check_episodes(args.episodes)
     plant = parse_plant(args.plant) if args.plant else None
-    controller = Controller.load(args.source, plant=plant, domain=args.domain, seed=args.seed)
+    controller = Controller.load(args.source, plant=plant, domain=args.domain, seed=args.seed,
+                                 trust=args.trust)
     rng = np.random.default_rng(args.seed)
     results = [controller.run_episode(rng=rng, deterministic=not args.stochastic)[0] for _ in range(args.episodes)]
     rewards = [r.reward for r in results]

@@ -6,6 +6,8 @@ import argparse
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from qreason.cli.options import add_trust
+
 if TYPE_CHECKING:
     from qreason.explain import Explanation
     from qreason.planner import Planner
@@ -26,6 +28,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--draw", metavar="FILE.png", default=None, help="where to draw (default: DIR/explain.png)")
     p.add_argument("--format", choices=["text", "json"], default="text",
                    help="text (default), or one JSON object on stdout (the schema is in the README)")
+    add_trust(p)
     p.set_defaults(func=run)
 
 
@@ -39,8 +42,8 @@ def run(args: argparse.Namespace) -> int:
 
     if Path(args.run).is_file():  # an exported controller: no episodes, the plan it remembers
         return _explain_file(args)
-    meta, state = load_checkpoint(args.run)
-    learner = Learner.from_state(get_task(meta["domain"], meta.get("plant")), state)
+    meta, state = load_checkpoint(args.run, "explain")
+    learner = Learner.from_state(get_task(meta["domain"], meta.get("plant"), args.trust), state)
     explanation = explain(learner)
     _print(explanation, args.format)
     _draw_plans(explanation, learner.planner(), Path(args.draw) if args.draw else Path(args.run) / "explain.png",
@@ -58,7 +61,7 @@ def _explain_file(args: argparse.Namespace) -> int:
     from qreason.controller import Controller
     from qreason.explain import explain_controller
 
-    controller = Controller.load(args.run)
+    controller = Controller.load(args.run, trust=args.trust)
     explanation = explain_controller(controller)
     _print(explanation, args.format)
     if args.draw:

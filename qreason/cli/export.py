@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from qreason.cli.options import add_trust
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``export`` parser."""
@@ -16,6 +18,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("run", metavar="RUN_DIR", help="the folder of a `qreason train` run")
     p.add_argument("--out", metavar="FILE", required=True, help="the file to write (e.g. controller.npz)")
+    add_trust(p)
     p.set_defaults(func=run)
 
 
@@ -29,7 +32,7 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if not out.parent.is_dir():
         raise InputError(f"--out {out}: the folder {out.parent} does not exist; create it or choose another")
-    controller = Controller.load(args.run)
+    controller = Controller.load(args.run, trust=args.trust)
     try:
         path = controller.save(out)
     except OSError as exc:

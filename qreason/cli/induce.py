@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from qreason.cli.options import add_trust
 from qreason.errors import InputError
 from qreason.io import atomic_write_text, ensure_dir
 from qreason.pade import LOCAL_MODELS, WEIGHTS, PadeOptions
@@ -94,6 +95,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--ccp-alpha", type=float, default=TreeOptions.ccp_alpha,
                    help=f"cost-complexity pruning of the tree (default {TreeOptions.ccp_alpha})")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    add_trust(p)
     p.set_defaults(func=run)
 
 
@@ -105,7 +107,7 @@ def _collect(args: argparse.Namespace) -> tuple[Samples, dict[str, Any]]:
         raise InputError("give either a SAMPLES file or --collect, not both")
     if args.episodes < 1:
         raise InputError(f"--episodes must be at least 1, got {args.episodes}")
-    task = get_task(args.collect)
+    task = get_task(args.collect, trust=args.trust)
     circular = [n for n in task.measure_wrapped if n in task.conditional]
     samples = experiment(task, np.random.default_rng(args.seed), args.episodes, circular=circular)
     domain = task.domain

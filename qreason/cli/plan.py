@@ -11,6 +11,7 @@ import json
 import re
 import sys
 
+from qreason.cli.options import add_time_limit, time_limit
 from qreason.errors import InputError, NoPlanError
 from qreason.planner import Planner
 from qreason.plans import Knowledge, Plan
@@ -59,6 +60,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=None,
         help=f"draw the plans (the {_DRAW_MAX} shortest at most) over the state space",
     )
+    add_time_limit(p)
     p.set_defaults(func=run)
 
 
@@ -71,7 +73,7 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"--depth must be at least 1, got {args.depth}")
     if args.limit is not None and args.limit < 0:
         raise InputError(f"--limit must be at least 0, got {args.limit}")
-    planner = Planner(args.rules, facts=args.facts)
+    planner = Planner(args.rules, facts=args.facts, time_limit=time_limit(args))
     init, goal = planner.resolve(args.init), planner.resolve(args.goal)
     plans = planner.plans(init, goal, args.depth)
     knowledge = planner.knowledge(goal)

@@ -9,6 +9,7 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from qreason.cli.options import add_time_limit, add_trust, check_episodes, time_limit
 from qreason.errors import InputError
 from qreason.io import ensure_dir
 
@@ -17,7 +18,7 @@ if TYPE_CHECKING:
     from qreason.task import Task
 
 #: The options that go with --resume: everything else is the stored run's.
-_WITH_RESUME = ("help", "episodes", "resume", "no_progress")
+_WITH_RESUME = ("help", "episodes", "resume", "no_progress", "trust", "time_limit")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -78,6 +79,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="replace a run already in --out (its files are removed first); without it such an --out "
                    "is refused")
     p.add_argument("--no-progress", action="store_true", help="no progress bar (one line per episode instead)")
+    add_trust(p)
+    add_time_limit(p)
     p.set_defaults(func=run)
     # what --resume refuses: any option the stored run fixes, given with a value other than its default
     p.set_defaults(fixed_by_run={a.dest: (a.option_strings[0], a.default) for a in p._actions
@@ -87,8 +90,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 def _settings(args: argparse.Namespace):
     from qreason.records import ExecutionSettings, LearnerSettings
 
-    if args.episodes is not None and args.episodes < 1:
-        raise InputError(f"--episodes must be >= 1, got {args.episodes}")
+    if args.episodes is not None:
+        check_episodes(args.episodes)
     if args.experimentation < 1:
         raise InputError(f"--experimentation must be >= 1, got {args.experimentation}")
     if args.max_experimentation is not None and args.max_experimentation < args.experimentation:
@@ -115,6 +118,7 @@ def run(args: argparse.Namespace) -> int:
     from qreason.runfolder import RunLock, clear_run, holds_run, load_checkpoint
     from qreason.transfer import transfer_learner
 
+    limit = time_limit(args)
     if args.keep_plan and not args.init_from:
         raise InputError("--keep-plan goes with --init-from RUN_DIR (it keeps the source run's plan)")
     if args.resume and args.init_from:
@@ -126,12 +130,11 @@ def run(args: argparse.Namespace) -> int:
             raise InputError(f"--resume continues the run with its own settings; {', '.join(given)} cannot change "
                              "them (only --episodes goes with --resume; start a new run for other settings)")
         meta, state = load_checkpoint(args.resume)
-        task = get_task(meta["domain"], meta.get("plant"))
+        task = get_task(meta["domain"], meta.get("plant"), args.trust)
         learner = Learner.from_state(task, state)
         out = Path(args.resume)
         episodes = args.episodes if args.episodes is not None else meta["episodes"]
-        if episodes < 1:
-            raise InputError(f"--episodes must be >= 1, got {episodes}")
+        check_episodes(episodes)
         elapsed = meta.get("wall_time_s", 0.0)
     else:
         if args.init_from:
@@ -142,10 +145,11 @@ def run(args: argparse.Namespace) -> int:
         plant = parse_plant(args.plant)
         if not 0.0 <= args.switch_margin < 1.0:
             raise InputError(f"--switch-margin must lie in [0, 1), got {args.switch_margin}")
-        task = get_task(args.domain, plant)
+        task = get_task(args.domain, plant, args.trust)
         settings = domain_settings(task, _settings(args))  # the description's [learner] / [execution]
         if settings.rules_dir is not None:
-            Planner(rules_dir=settings.rules_dir).states()  # a rules folder that does not parse fails now
+            # a rules folder that does not parse (or ground in time) fails now
+            Planner(rules_dir=settings.rules_dir, time_limit=limit).states()
         default = f"{task.name}-seed{settings.seed}"
         if args.init_from:
             default += f"-from-{Path(args.init_from).resolve().name}"
@@ -154,7 +158,7 @@ def run(args: argparse.Namespace) -> int:
             raise InputError(f"--out {out} is the --init-from run itself; write the transferred run elsewhere")
         if args.init_from:
             learner = transfer_learner(source_meta, source_state, task, settings, args.init_from,
-                                       retry_shortest=not args.keep_plan)
+                                       retry_shortest=not args.keep_plan, trust=args.trust)
         else:
             learner = Learner(task, settings)
         episodes = args.episodes if args.episodes is not None else 60
@@ -163,6 +167,7 @@ def run(args: argparse.Namespace) -> int:
         domain = args.domain if args.domain in shipped_domains() or source is None else source
         meta = {"domain": domain, "plant": plant, "episodes": episodes, "settings": dataclasses.asdict(settings),
                 "init_from": args.init_from}
+    learner.time_limit = limit
     ensure_dir(out)
     with RunLock(out):  # one writer from here on: clearing, the description's copy, every episode
         if not args.resume:
@@ -182,7 +187,7 @@ def _loop(args: argparse.Namespace, learner: Learner, task: Task, out: Path, met
     """Run the episodes left, checkpointing after each, then write the run folder."""
     from tqdm import tqdm
 
-    from qreason.runfolder import save_checkpoint, write_run
+    from qreason.runfolder import save_checkpoint, write_run, write_summary
 
     meta["episodes"] = episodes
     start = time.perf_counter() - elapsed
@@ -192,6 +197,7 @@ def _loop(args: argparse.Namespace, learner: Learner, task: Task, out: Path, met
         s = learner.run_episode()
         meta["wall_time_s"] = time.perf_counter() - start
         save_checkpoint(learner, out, meta)
+        write_summary(learner, out, meta["wall_time_s"], meta, complete=False)  # an interrupted run has one too
         plan = s.plans[0]["plan"]["states"] if s.plans else []
         shown = " ".join(plan[:3]) + (" ..." if len(plan) > 3 else "")
         info = f"ep {s.episode} {s.kind} reward {s.reward:.3f} {'balanced' if s.balanced else '-'}"

@@ -67,15 +67,18 @@ def parse_plant(text: str | None) -> dict[str, float | int]:
     return out
 
 
-def get_task(name_or_path: str | Path, plant: Mapping[str, Any] | None = None) -> DescribedTask:
+def get_task(name_or_path: str | Path, plant: Mapping[str, Any] | None = None, trust: bool = False) -> DescribedTask:
     """The task of a shipped domain (by name) or of a description file (a ``.toml`` path).
 
     :param name_or_path: ``cartpole``, ``pendulum``, or ``path/to/domain.toml``.
     :param plant: keyword arguments for the description's plant (a changed plant, noise, a start
         offset): they update its ``[plant] kwargs``.
+    :param trust: the user trusts the description file: its plant may name any code (a shipped
+        description is part of the installed package and always trusted).
     :raises InputError: an unknown name (the message lists the shipped ones), a bad file, or a
         plant that refuses the arguments.
     """
     text = str(name_or_path)
-    path = Path(text) if text.endswith(".toml") or "/" in text or "\\" in text else shipped_path(text)
-    return load_description(path).task(plant or None)
+    shipped = not (text.endswith(".toml") or "/" in text or "\\" in text)
+    path = shipped_path(text) if shipped else Path(text)
+    return load_description(path, trust or shipped).task(plant or None)

@@ -31,10 +31,18 @@ CARTPOLE = shipped_path("cartpole").read_text(encoding="utf-8")
      "goal.values: theta_dot has no goal value"),
     ('factory = "sim.plant:CartPolePlant"', 'factory = "sim.plant:CartPolePlant"\nkwargs = { full_state = true }',
      "observation has shape (4,), the description names 2 variables"),
-    ('factory = "sim.plant:CartPolePlant"', 'factory = "sim.plant:NoSuchPlant"', "cannot import"),
+    ('factory = "sim.plant:CartPolePlant"', 'factory = "sim.plant:NoSuchPlant"', "not a registered plant"),
 ])
 def test_a_description_that_would_fail_later_fails_the_check(tmp_path, capsys, old, new, message):
     assert old in CARTPOLE
     assert main(["domains", "--check", _write(tmp_path, CARTPOLE.replace(old, new))]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and message in err and "Traceback" not in err
+
+
+def test_a_trusted_description_naming_a_missing_factory_says_it_cannot_import(tmp_path, capsys):
+    old, new = 'factory = "sim.plant:CartPolePlant"', 'factory = "sim.plant:NoSuchPlant"'
+    path = _write(tmp_path, CARTPOLE.replace(old, new))
+    assert main(["domains", "--check", path, "--trust"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "cannot import 'sim.plant:NoSuchPlant'" in err

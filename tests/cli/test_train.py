@@ -186,7 +186,7 @@ def test_init_from_refuses_what_cannot_transfer(run_dir, tmp_path, capsys):
     errs = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
     assert len(errs) == 4 and "--keep-plan goes with --init-from" in errs[3]
     assert "does not match 'pendulum'" in errs[0] and "controls" in errs[0]
-    assert "--init-from takes the folder" in errs[1]
+    assert "--init-from takes such a folder" in errs[1]
     assert "give only one of them" in errs[2]
     assert not (tmp_path / "p").exists()
 
