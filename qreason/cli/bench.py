@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
+from qreason.cli.options import check_episodes
 from qreason.errors import InputError
 
 
@@ -15,15 +17,20 @@ def register(sub: argparse._SubParsersAction) -> None:
         "bench",
         help="run a benchmark sweep (algorithms x seeds) and draw figure5.png and table.md",
         description="Run every (algorithm, seed) pair as an independent job; results are appended to "
-        "OUT/results.jsonl as each finishes, so a stopped sweep resumes where it stopped. Then draw "
-        "OUT/figure5.png (mean episode reward with a 95%% band, the optimal-control bound) and OUT/table.md.",
+        "OUT/results.jsonl as each finishes, so a stopped sweep resumes where it stopped: the same "
+        "command runs only the missing jobs. Lines a killed process left torn in results.jsonl are dropped "
+        "(counted on stderr) and their jobs run again. Ctrl-C stops at once, keeps every finished result "
+        "and exits 130. Then draw OUT/figure5.png (mean episode reward with a 95% band, the optimal-control "
+        "bound) and OUT/table.md.",
     )
     p.add_argument("--algos", default="qualitative,ddpg",
                    help="comma-separated: qualitative, qualitative-plain, observed-only, ddpg "
                    "(default: qualitative,ddpg)")
     p.add_argument("--runs", type=int, default=20, help="seeds per algorithm (20)")
     p.add_argument("--episodes", type=int, default=200, help="episodes per run (200)")
-    p.add_argument("--jobs", type=int, default=2, help="parallel jobs (2)")
+    p.add_argument("--jobs", type=int, default=2, metavar="N",
+                   help="parallel jobs, >= 1 (2); never more worker processes than jobs left to run or CPUs "
+                   "(os.cpu_count()); each job runs in a worker process")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder (resumed if it holds results)")
     p.add_argument("--backend", choices=["local", "ray"], default="local", help="local processes or Ray tasks")
     p.add_argument("--address", default=None, help="a Ray cluster to join (ray://host:port); default: a local one")
@@ -50,29 +57,57 @@ def _bound(args: argparse.Namespace, out: Path) -> float | None:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Sweep, then report."""
+    """Sweep, then report; exit 130 (one line on stderr) on Ctrl-C, keeping the finished results."""
     from tqdm import tqdm
 
-    from qreason.bench import load_results, report, sweep
+    from qreason.bench import ALGORITHMS, load_results, missing_jobs, repair_results, report, sweep
     from qreason.io import ensure_dir
 
     algos = [a.strip() for a in args.algos.split(",") if a.strip()]
     if not algos:
         raise InputError("--algos names no algorithm")
+    for algo in algos:
+        if algo not in ALGORITHMS:
+            raise InputError(f"unknown algorithm {algo!r} in --algos; choose from {', '.join(ALGORITHMS)}")
+    for name in ("runs", "jobs"):
+        if getattr(args, name) < 1:
+            raise InputError(f"--{name} must be >= 1, got {getattr(args, name)}")
+    check_episodes(args.episodes)
+    check_episodes(args.runs, "--runs")
     out = ensure_dir(args.out)
-    done = len(load_results(out))
+    results_path = out / "results.jsonl"
     total = len(algos) * args.runs
-    bar = tqdm(total=total, initial=min(done, total), unit="job", desc="bench", dynamic_ncols=True)
 
-    def progress(record: dict) -> None:
-        late = record["rewards"][len(record["rewards"]) // 2 :]
-        bar.set_postfix_str(f"{record['algo']} seed {record['seed']}: late mean {sum(late) / len(late):.3f}")
-        bar.update(1)
+    def kept() -> int:
+        return total - len(missing_jobs(algos, args.runs, args.episodes, load_results(out)))
 
-    results = sweep(algos, args.runs, args.episodes, out, args.jobs, args.backend, args.address, progress)
-    bar.close()
-    results = [r for r in results if r["algo"] in algos and r["episodes"] == args.episodes and r["seed"] < args.runs]
-    table = report(results, out, bound=_bound(args, out))
+    bar = None
+    try:
+        dropped = repair_results(out)
+        if dropped:
+            print(f"qreason bench: dropped {dropped} bad line(s) (torn, unreadable or repeated) from "
+                  f"{results_path}; missing jobs are run again", file=sys.stderr)
+        # disable=None: no bar when stderr is not a terminal (a log file, a pipe)
+        bar = tqdm(total=total, initial=kept(), unit="job", desc="bench", dynamic_ncols=True, disable=None)
+
+        def progress(record: dict) -> None:
+            late = record["rewards"][len(record["rewards"]) // 2 :]
+            bar.set_postfix_str(f"{record['algo']} seed {record['seed']}: late mean {sum(late) / len(late):.3f}")
+            bar.update(1)
+
+        results = sweep(algos, args.runs, args.episodes, out, args.jobs, args.backend, args.address, progress)
+        bar.close()
+        results = [r for r in results
+                   if r["algo"] in algos and r["episodes"] == args.episodes and r["seed"] < args.runs]
+        table = report(results, out, bound=_bound(args, out))
+    except KeyboardInterrupt:
+        if bar is not None:
+            bar.close()
+        n = kept()
+        todo = f"resume the {total - n} missing job(s)" if n < total else "write the table"
+        print(f"qreason bench: interrupted; kept {n} of {total} results in {results_path}; "
+              f"run the same command again to {todo}", file=sys.stderr)
+        return 130
     print(table, end="")
-    print(f"wrote {out / 'figure5.png'}, {out / 'table.md'} and {out / 'results.jsonl'}")
+    print(f"wrote {out / 'figure5.png'}, {out / 'table.md'} and {results_path}")
     return 0
