@@ -384,9 +384,14 @@ def load_description(path: str | Path, trust: bool = False) -> DomainDescription
     """
     p = Path(path)
     try:
-        text = p.read_text(encoding="utf-8")
+        data = p.read_bytes()
     except OSError as exc:
         raise InputError(f"cannot read domain description {p}: {exc.strerror}") from exc
+    try:
+        text = data.decode("utf-8-sig")  # -sig: a byte-order mark some editors write is no part of the TOML
+    except UnicodeDecodeError as exc:
+        line = data[:exc.start].count(b"\n") + 1
+        raise InputError(f"{p.name}:{line}: not UTF-8 text (byte 0x{data[exc.start]:02x}); save it as UTF-8") from exc
     return description_from_text(text, str(p.resolve()), p.name, trust)
 
 

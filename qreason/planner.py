@@ -150,8 +150,10 @@ class Planner:
             for path in [*self._rules, *self._files]:
                 if not path.is_file():
                     raise InputError(f"facts file {path} not found")
+                _lex_check(_utf8_text(path), str(path))  # before clingo sees it: see _lex_check
                 ctl.load(str(path))
             for text in self._texts:
+                _lex_check(text, "<block>")
                 ctl.add("base", [], text)
             with self.time_limit.grounding("the rules and facts"):
                 ctl.ground([("base", [])])
@@ -371,6 +373,37 @@ class Planner:
 
 
 _ALIASES = {"zero": "0", "neg": "min..0", "pos": "0..max"}
+
+
+def _utf8_text(path: Path) -> str:
+    """A program file's text; a file that is not UTF-8 is refused, naming the line."""
+    data = path.read_bytes()
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = data[:exc.start].count(b"\n") + 1
+        raise InputError(f"{path}:{line}: not UTF-8 text (byte 0x{data[exc.start]:02x}); save it as UTF-8") from exc
+
+
+def _lex_check(text: str, label: str) -> None:
+    """Refuse a program whose non-ASCII characters clingo's lexer would reject, with clingo's message.
+
+    clingo reports a lexer error at a non-ASCII character with a message holding part of its
+    UTF-8 bytes, which its Python message callback cannot decode: the process aborts ("PANIC").
+    Outside strings and comments a non-ASCII character is always a lexer error, so the text is
+    parsed first with each such character replaced by a backtick (also a lexer error, at the same
+    line and column); only a text that parses that way is given to clingo as it is.
+    """
+    if text.isascii():
+        return
+    messages: list[str] = []
+    probe = clingo.Control(["--warn=none"], logger=lambda _code, msg: messages.append(msg))
+    try:
+        probe.add("base", [], "".join(c if c.isascii() else "`" for c in text))
+    except RuntimeError as exc:
+        lines = [m.strip().replace("<block>", label, 1) for msg in messages for m in msg.splitlines() if "error" in m]
+        first = (lines[0] if lines else str(exc)).replace("unexpected `", "unexpected non-ASCII character")
+        raise InputError(f"cannot load the program: {first}") from exc
 
 
 def _normal(name: str) -> tuple[str, ...]:

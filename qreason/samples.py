@@ -196,16 +196,24 @@ def _load_npz(path: Path) -> Samples:
 
 def _load_csv(path: Path) -> Samples:
     try:
-        with open(path, encoding="utf-8", newline="") as fh:
-            rows = list(csv.reader(fh))
+        with open(path, encoding="utf-8-sig", newline="") as fh:  # -sig: a byte-order mark is no part of a name
+            reader = csv.reader(fh)
+            try:
+                rows = list(reader)
+            except csv.Error as exc:  # e.g. a field over the csv module's 128 KiB limit
+                raise InputError(f"samples file {path}, line {reader.line_num}: {exc}") from exc
     except UnicodeDecodeError as exc:
-        raise InputError(f"samples file {path} is not a text CSV file") from exc
+        raise InputError(f"samples file {path} is not a UTF-8 text CSV file") from exc
     rows = [r for r in rows if r and any(cell.strip() for cell in r)]
     if not rows:
         raise InputError(f"samples file {path} is empty; it needs a header line of column names")
     header = [h.strip() for h in rows[0]]
     if len(set(header)) != len(header):
         raise InputError(f"samples file {path}: duplicate column names in the header {header}")
+    if not all(header):
+        raise InputError(f"samples file {path}: column {header.index('') + 1} of the header has no name")
+    if len(rows) == 1:
+        raise InputError(f"samples file {path} has a header ({', '.join(header)}) but no rows of samples")
     values = np.empty((len(rows) - 1, len(header)))
     for i, row in enumerate(rows[1:], start=2):
         if len(row) != len(header):

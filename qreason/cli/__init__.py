@@ -12,21 +12,30 @@ import argparse
 import logging
 import sys
 from collections.abc import Sequence
+from typing import NoReturn
 
 from qreason import __version__
 from qreason.errors import QReasonError
 
-__all__ = ["main", "build_parser"]
+__all__ = ["main", "build_parser", "OneLineParser"]
 
 # Sub-command modules, in the order ``qreason --help`` lists them.
 _COMMANDS = ("train", "explain", "export", "evaluate", "bench", "sim", "induce", "plan", "bound", "domains", "rules")
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """An argument parser whose usage errors are one line (the problem and where help is), exit 2."""
+
+    def error(self, message: str) -> NoReturn:
+        """Print ``PROG: error: MESSAGE (see PROG --help)`` on stderr and exit 2."""
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
 def build_parser() -> argparse.ArgumentParser:
     """The top-level parser with every sub-command registered."""
     import importlib
 
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="qreason",
         description="Learn explainable control policies by qualitative induction, ASP planning "
         "and reactive execution.",
