@@ -165,6 +165,11 @@ def _variable(i: int, raw: Any) -> tuple[Variable, str | None, str | None, float
     limit = number(raw["speed_limit"], where + "speed_limit") if "speed_limit" in raw else None
     if limit is not None and limit <= 0:
         raise InputError(f"{where}speed_limit: must be > 0, got {limit}")
+    if low is not None and high is not None and band >= (high - low) / 2:
+        raise InputError(f"{where}band: {band:g} must be below half the range {low:g}..{high:g}; the band is how "
+                         "close to a landmark counts as reached")
+    if limit is not None and band >= limit:
+        raise InputError(f"{where}band: {band:g} must be below the speed_limit {limit:g}")
     observe = raw.get("observe")
     var = Variable(name, str(raw.get("unit", "")), low, high, band=band)
     return var, deriv, observe, limit, topology
@@ -363,8 +368,11 @@ def _settings(data: Mapping[str, Any]) -> dict[str, dict[str, Any]]:
     out: dict[str, dict[str, Any]] = {}
     for key, cls in (("learner", LearnerSettings), ("execution", ExecutionSettings)):
         table = _table(data, key, "")
-        allowed = [f.name for f in dataclasses.fields(cls) if f.name not in ("seed", "execution", "rules_dir")]
-        _check_keys(table, allowed, key + ".")
+        fields = {f.name: str(f.type) for f in dataclasses.fields(cls)
+                  if f.name not in ("seed", "execution", "rules_dir")}
+        _check_keys(table, list(fields), key + ".")
+        for name, value in table.items():
+            _check_type(value, fields[name], f"{key}.{name}")
         out[key] = dict(table)
     try:
         domain_settings(DescribedTask("probe", Domain((Variable("x"),)), no_plant, (), (), settings=out),
@@ -372,6 +380,23 @@ def _settings(data: Mapping[str, Any]) -> dict[str, dict[str, Any]]:
     except (InputError, TypeError, ValueError) as exc:
         raise InputError(f"learner/execution: {exc}") from exc
     return out
+
+
+def _check_type(value: Any, annotation: str, where: str) -> None:
+    """Refuse a setting whose TOML type is not the field's (``true`` for a time, ``"no"`` for a flag)."""
+    kinds = {part.strip() for part in annotation.split("|")} - {"None"}
+    if "bool" in kinds:
+        ok = isinstance(value, bool)
+    elif "float" in kinds:
+        ok = isinstance(value, int | float) and not isinstance(value, bool)
+    elif "int" in kinds:
+        ok = isinstance(value, int) and not isinstance(value, bool)
+    else:
+        ok = isinstance(value, str)
+    if not ok:
+        wanted = {"bool": "true or false", "float": "a number", "int": "a whole number", "str": "a string"}
+        kind = next(k for k in ("bool", "float", "int", "str") if k in kinds or k == "str")
+        raise InputError(f"{where}: expected {wanted[kind]}, got {value!r}")
 
 
 def load_description(path: str | Path, trust: bool = False) -> DomainDescription:

@@ -109,6 +109,9 @@ class Expression:
         """
         try:
             return float(self._fn(obs))
+        except IndexError as exc:
+            raise InputError(f"{self.where}: {self.text!r} reads obs[{max(self.indices)}], but the plant's observation "
+                             f"has {len(obs)} values ({list(obs)}); index from 0 to {len(obs) - 1}") from exc
         except (ArithmeticError, ValueError, TypeError) as exc:
             raise InputError(f"{self.where}: {self.text!r} failed on observation {list(obs)}: {exc}") from exc
 

@@ -23,6 +23,7 @@ __all__ = [
     "atomic_write_json",
     "atomic_save_npz",
     "atomic_savefig",
+    "check_image_path",
     "ensure_dir",
 ]
 
@@ -50,6 +51,8 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     file removed and ``path`` as it was.
     """
     target = Path(path)
+    if target.exists() and not target.is_file():  # a rename would replace a device or fail on a folder
+        raise InputError(f"cannot write {target}: it exists and is not a regular file; choose a file name")
     try:
         fd, tmp_name = tempfile.mkstemp(prefix=f".{target.stem}.", suffix=target.suffix, dir=target.parent)
     except OSError as exc:
@@ -94,8 +97,27 @@ def atomic_save_npz(path: str | os.PathLike[str], **arrays: np.ndarray) -> Path:
     return Path(path)
 
 
+def check_image_path(path: str | os.PathLike[str]) -> None:
+    """Refuse, before any work, a figure path whose suffix matplotlib cannot write (none, ``.txt``).
+
+    :raises InputError: naming the suffixes it can write.
+    """
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    suffix = Path(path).suffix.lower().lstrip(".")
+    formats = FigureCanvasBase.get_supported_filetypes()
+    if suffix not in formats:
+        shown = ", ".join(f".{f}" for f in sorted(formats))
+        raise InputError(f"cannot draw to {path}: {'no suffix' if not suffix else f'.{suffix} is no image format'}; "
+                         f"end the name with one of {shown} (e.g. plans.png)")
+
+
 def atomic_savefig(fig: Any, path: str | os.PathLike[str], **kwargs: Any) -> Path:
-    """Save a matplotlib figure to ``path`` atomically (format from the suffix)."""
+    """Save a matplotlib figure to ``path`` atomically (format from the suffix).
+
+    :raises InputError: a suffix matplotlib cannot write (none, ``.txt``), before anything is written.
+    """
+    check_image_path(path)
     with atomic_path(path) as tmp:
         fig.savefig(tmp, **kwargs)
     return Path(path)

@@ -306,6 +306,11 @@ class Learner:
         )
         if self.induction is None or self.induction.settings != settings:
             self.samples = self._samples_of(self.traces, 0)
+            if len(self.samples) == 0 and self.traces:
+                caps = ", ".join(f"{v} = {x:g}" for v, x in self.task.speed_limits.items()) or "none"
+                raise InputError(f"no induction sample is left from {len(self.traces)} episodes: every step "
+                                 f"reaches a speed limit ({caps}) or the episodes ended at once; raise speed_limit "
+                                 "to the plant's real cap")
             self.induction = induce_full(self.samples, settings, self.rng)
             carried = self.model
             if (self.model_check is not None and carried is not None

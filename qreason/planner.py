@@ -148,8 +148,11 @@ class Planner:
         start = time.perf_counter()
         try:
             for path in [*self._rules, *self._files]:
+                if path.is_dir():
+                    raise InputError(f"facts file {path} is a folder; give a .lp file (rules folders go to --rules)")
                 if not path.is_file():
-                    raise InputError(f"facts file {path} not found")
+                    raise InputError(f"facts file {path} " + ("is not a regular file; give a .lp file"
+                                                               if path.exists() else "not found"))
                 _lex_check(_utf8_text(path), str(path))  # before clingo sees it: see _lex_check
                 ctl.load(str(path))
             for text in self._texts:
@@ -170,8 +173,11 @@ class Planner:
         return ctl
 
     def _first_message(self, exc: Exception) -> str:
-        lines = [line for msg in self._messages for line in msg.splitlines() if "error" in line]
-        return lines[0].strip() if lines else str(exc)
+        lines = [line.strip() for msg in self._messages for line in msg.splitlines() if "error" in line]
+        first = lines[0] if lines else " ".join(str(exc).split())
+        if "python support not available" in first or "lua support not available" in first:
+            first += " (scripts in facts and rules are never run: remove the #script block)"
+        return first
 
     def _ground(self, depth: int) -> None:
         ctl = self._control()

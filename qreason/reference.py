@@ -76,6 +76,8 @@ def load_reference(path: str | os.PathLike[str]) -> Reference:
         raise InputError(f"reference {p}: cannot read it ({exc.strerror})") from exc
     except json.JSONDecodeError as exc:
         raise InputError(f"reference {p}: not JSON ({exc.msg}, line {exc.lineno})") from exc
+    except UnicodeDecodeError as exc:
+        raise InputError(f"reference {p}: not UTF-8 text (byte {exc.start}); write it again as UTF-8 JSON") from exc
     try:
         if not isinstance(data, dict):
             raise ValueError("expected a JSON object")

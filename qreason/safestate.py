@@ -43,7 +43,6 @@ import io
 import json
 import math
 import os
-import zipfile
 from collections.abc import Mapping
 from pathlib import Path, PurePath
 from typing import IO, Any
@@ -210,7 +209,11 @@ def save_state(file: str | os.PathLike[str] | IO[bytes], obj: Any, *, kind: str,
     header = {"format": FORMAT, "version": VERSION, "kind": kind, **(meta or {}),
               "sha256": _digest(state.encode("utf-8"), arrays)}
     members = {"format": _bytes_array(json.dumps(header, allow_nan=False)), "state": _bytes_array(state), **arrays}
-    np.savez_compressed(file, **members)  # type: ignore[arg-type]  # numpy's stub types **kwds as allow_pickle
+    if isinstance(file, (str, os.PathLike)):  # a handle: numpy would add ".npz" to a name without it
+        with open(file, "wb") as fh:
+            np.savez_compressed(fh, **members)  # type: ignore[arg-type]  # numpy's stub types **kwds as allow_pickle
+        return
+    np.savez_compressed(file, **members)  # type: ignore[arg-type]
 
 
 def read_header(file: str | os.PathLike[str] | IO[bytes]) -> dict[str, Any]:
@@ -221,7 +224,7 @@ def read_header(file: str | os.PathLike[str] | IO[bytes]) -> dict[str, Any]:
     try:
         with np.load(file, allow_pickle=False) as data:
             return _header(data)
-    except (OSError, ValueError, zipfile.BadZipFile, KeyError, EOFError) as exc:
+    except Exception as exc:  # a file is data: refused in one line whatever it makes the readers raise
         raise InputError(f"{_name(file)} is not a qreason state file ({_reason(exc)})") from exc
 
 
@@ -256,14 +259,14 @@ def load_state(file: str | os.PathLike[str] | IO[bytes], *, kind: str, allowed: 
             arrays = {n: data[n] for n in data.files if n not in ("format", "state")}
     except InputError:
         raise
-    except (OSError, ValueError, zipfile.BadZipFile, KeyError, EOFError, UnicodeDecodeError) as exc:
+    except Exception as exc:  # a file is data: whatever its bytes make numpy, zipfile or zlib raise, it is refused
         raise InputError(f"{name} is not a readable qreason state file ({_reason(exc)}); "
                          "it is damaged or not one") from exc
     if header.get("sha256") != _digest(state_bytes, arrays):
         raise InputError(f"{name} is damaged or was edited (its checksum does not match); use an intact copy")
     try:
         return decode(json.loads(state_bytes.decode("utf-8")), arrays, allowed)
-    except (ValueError, KeyError, TypeError, AttributeError) as exc:
+    except Exception as exc:  # checksummed, so written by a qreason; still data, never a traceback
         raise InputError(f"{name} is not a qreason {kind} ({_reason(exc)})") from exc
 
 
@@ -272,4 +275,7 @@ def _name(file: Any) -> str:
 
 
 def _reason(exc: BaseException) -> str:
-    return str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+    text = str(exc)
+    if "pickle" in text:  # numpy's advice for a file that is no .npz archive: to unpickle it, which qreason never does
+        return "not an .npz archive"
+    return text.splitlines()[0] if text else type(exc).__name__

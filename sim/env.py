@@ -66,11 +66,12 @@ def render_frame(state: np.ndarray, params: CartPoleParams, width: int = _WIDTH,
     scale = height / (2.0 * params.pole_length_m + 1.4)  # pixels per metre
     track_y = int(height * 0.62)
     cx = width / 2.0
-    # track and ticks every metre, moving with the cart
+    # track and ticks every metre (every 10^k m when a metre is under a few pixels), moving with the cart
     img[track_y : track_y + 2, :] = (90, 90, 90)
-    first_tick = math.floor(x_m - cx / scale)
-    for tick in range(first_tick, first_tick + int(width / scale) + 2):
-        px = int(round(cx + (tick - x_m) * scale))
+    spacing_m = 10.0 ** max(0, math.ceil(math.log10(max(width / scale / 60.0, 1.0))))
+    first_tick = math.floor((x_m - cx / scale) / spacing_m)
+    for k in range(first_tick, first_tick + int(width / (scale * spacing_m)) + 2):
+        px = int(round(cx + (k * spacing_m - x_m) * scale))
         if 0 <= px < width:
             img[track_y : track_y + 10, max(px - 1, 0) : px + 1] = (90, 90, 90)
     # cart

@@ -109,3 +109,177 @@ def test_a_usage_error_is_one_line_naming_help(capsys, argv):
     assert exit_.value.code == 2
     err = _err(capsys)
     assert "error:" in err and "--help)" in err
+
+
+CARTPOLE = shipped_path("cartpole").read_text(encoding="utf-8").replace(
+    'file = "cartpole-reference.json"', f'file = "{shipped_path("cartpole").with_name("cartpole-reference.json")}"')
+
+
+def _description(tmp_path, old, new):
+    assert old in CARTPOLE
+    path = tmp_path / "d.toml"
+    path.write_text(CARTPOLE.replace(old, new, 1), encoding="utf-8")
+    return path
+
+
+@pytest.mark.parametrize(("old", "new", "message"), [
+    ('name = "theta"\n', 'name = "theta"\nobserve = "obs[99]"\n',
+     "reads obs[99], but the plant's observation has 2 values"),
+    ('band = "radians(2)"', "band = 1e300", "must be below half the range"),
+    ("band = 0.3", "band = 7.0", "must be below the speed_limit"),
+])
+def test_a_description_that_would_fail_in_training_fails_the_check_and_train_alike(tmp_path, capsys, old, new,
+                                                                                    message):
+    path = _description(tmp_path, old, new)
+    assert main(["domains", "--check", str(path)]) == 2
+    assert message in _err(capsys)
+    assert main(["train", "--domain", str(path), "--episodes", "4", "--out", str(tmp_path / "r"), "--no-progress"]
+                ) == 2
+    assert message in _err(capsys)
+    assert not (tmp_path / "r" / "summary.json").exists()
+
+
+@pytest.mark.parametrize(("table", "line", "message"), [
+    ("[execution]", "stuck_s = true", "execution.stuck_s: expected a number, got True"),
+    ("[learner]", 'discover_landmarks = "no"', "learner.discover_landmarks: expected true or false, got 'no'"),
+    ("[learner]", "drop_switch_samples = 3", "learner.drop_switch_samples: expected true or false, got 3"),
+    ("[learner]", "experimentation = 2.5", "learner.experimentation: expected a whole number, got 2.5"),
+])
+def test_a_setting_of_the_wrong_type_is_refused(tmp_path, capsys, table, line, message):
+    path = tmp_path / "d.toml"
+    path.write_text(CARTPOLE + f"\n{table}\n{line}\n", encoding="utf-8")
+    assert main(["domains", "--check", str(path)]) == 2
+    assert message in _err(capsys)
+
+
+def test_a_speed_limit_every_sample_reaches_is_named_not_a_constant_column():
+    """A plant that reports no cap of its own (a gymnasium environment) and a description's cap below
+    every speed the experiments reach: the learner says so instead of a constant column."""
+    import dataclasses
+
+    from qreason.domains import get_task
+    from qreason.errors import InputError
+    from qreason.learner import Learner
+    from qreason.records import LearnerSettings
+
+    task = dataclasses.replace(get_task("cartpole"), speed_limits={"theta_dot": 1e-6})
+    learner = Learner(task, LearnerSettings(seed=0))
+    with pytest.raises(InputError, match=r"every step reaches a speed limit \(theta_dot = 1e-06\)") as err:
+        for _ in range(4):
+            learner.run_episode()
+    assert "constant" not in str(err.value)
+
+
+def test_fewer_episodes_than_experiments_is_refused(tmp_path, capsys):
+    assert main(["train", "--experimentation", "10", "--episodes", "4", "--out", str(tmp_path / "r"),
+                 "--no-progress"]) == 2
+    assert "ends the run inside its 10 experimentation episodes" in _err(capsys)
+
+
+@pytest.mark.parametrize("target", ["plans", "plans.txt"])
+def test_draw_to_a_path_matplotlib_cannot_write_is_refused_before_any_output(tmp_path, capsys, target):
+    assert main(["plan", "--facts", str(GOLDEN / "fig3.lp"), *PLAN, "--draw", str(tmp_path / target)]) == 2
+    assert capsys.readouterr().out == ""  # refused before planning printed anything
+    assert main(["plan", "--facts", str(GOLDEN / "fig3.lp"), *PLAN, "--draw", str(tmp_path / target)]) == 2
+    assert "end the name with one of" in _err(capsys)
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("kind", ["folder", "devnull"])
+def test_a_facts_path_that_is_no_file_says_what_it_is(tmp_path, capsys, kind):
+    path = str(tmp_path) if kind == "folder" else "/dev/null"
+    assert main(["plan", "--facts", path, *PLAN]) == 2
+    assert ("is a folder" if kind == "folder" else "is not a regular file") in _err(capsys)
+
+
+def test_a_script_in_facts_is_one_line_saying_it_never_runs(tmp_path, capsys):
+    bad = tmp_path / "s.lp"
+    bad.write_text((GOLDEN / "fig3.lp").read_text(encoding="utf-8") +
+                   '\n#script (python)\nimport os\ndef main(prg):\n    os.system("true")\n#end.\n', encoding="utf-8")
+    assert main(["plan", "--facts", str(bad), *PLAN]) == 2
+    assert "never run: remove the #script block" in _err(capsys)
+
+
+def test_stdout_on_a_full_device_is_one_line(tmp_path):
+    import subprocess
+    import sys
+
+    with open("/dev/full", "w") as full:
+        done = subprocess.run([sys.executable, "-m", "qreason", "domains"], stdout=full, stderr=subprocess.PIPE,
+                              text=True, timeout=120)
+    assert done.returncode == 2
+    assert done.stderr.strip().splitlines() == ["qreason domains: error: cannot write the output: No space left on "
+                                                "device"]
+
+
+def test_ctrl_c_in_a_grounding_that_never_ends_exits_130_in_one_line(tmp_path):
+    """clingo grounds in C and never returns to Python: the watchdog ends the command."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    loop = tmp_path / "loop.lp"
+    loop.write_text("p(0). p(X+1) :- p(X).\n", encoding="utf-8")
+    proc = subprocess.Popen([sys.executable, "-m", "qreason", "plan", "--facts", str(GOLDEN / "fig3.lp"),
+                             "--facts", str(loop), *PLAN], stderr=subprocess.PIPE, text=True)
+    time.sleep(8)  # well inside the grounding
+    start = time.monotonic()
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130 and time.monotonic() - start < 30
+    assert err.strip().splitlines() == ["qreason plan: interrupted"]
+
+
+def test_export_without_the_npz_suffix_writes_that_file_and_refuses_a_device(tmp_path, capsys):
+    import os
+
+    run = tmp_path / "run"
+    assert main(["train", "--episodes", "4", "--out", str(run), "--no-progress"]) == 0
+    target = tmp_path / "controller"  # numpy would write controller.npz and leave this empty
+    assert main(["export", str(run), "--out", str(target)]) == 0
+    assert target.stat().st_size > 1000 and sorted(p.name for p in tmp_path.iterdir()) == ["controller", "run"]
+    assert main(["evaluate", str(target), "--episodes", "1"]) == 0
+    fifo = tmp_path / "fifo"
+    os.mkfifo(fifo)
+    capsys.readouterr()
+    assert main(["export", str(run), "--out", str(fifo)]) == 2
+    assert "is not a regular file" in _err(capsys)
+
+
+def test_a_damaged_checkpoint_is_one_line_whatever_the_damage(tmp_path, capsys):
+    """Every single-bit flip of a checkpoint (zlib, zip and JSON errors alike), and a file that is no
+    archive (no numpy advice to unpickle it)."""
+    import numpy as np
+
+    run = tmp_path / "run"
+    assert main(["train", "--episodes", "4", "--out", str(run), "--no-progress"]) == 0
+    good = (run / "checkpoint.npz").read_bytes()
+    rng = np.random.default_rng(0)
+    for bit in rng.choice(len(good) * 8, size=120, replace=False):
+        data = bytearray(good)
+        data[bit // 8] ^= 1 << (bit % 8)
+        (run / "checkpoint.npz").write_bytes(bytes(data))
+        capsys.readouterr()
+        assert main(["explain", str(run), "--draw", str(tmp_path / "e.png")]) in (0, 2)
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) <= 1 and "Traceback" not in err, (bit, err)
+    (run / "checkpoint.npz").write_bytes(b"not an archive at all")
+    assert main(["explain", str(run)]) == 2
+    err = _err(capsys)
+    assert "not an .npz archive" in err and "pickle" not in err
+
+
+def test_seeds_below_zero_are_refused_by_evaluate(tmp_path, capsys):
+    assert main(["evaluate", str(tmp_path), "--seed", "-1"]) == 2
+    assert "--seed must be >= 0" in _err(capsys)
+
+
+def test_a_reference_file_that_is_not_utf8_is_one_line(tmp_path, capsys):
+    ref = tmp_path / "ref.json"
+    ref.write_bytes(b'{"label": "\xff"}')
+    path = tmp_path / "d.toml"
+    path.write_text(CARTPOLE.replace(str(shipped_path("cartpole").with_name("cartpole-reference.json")), str(ref)),
+                    encoding="utf-8")
+    assert main(["domains", "--check", str(path)]) == 2
+    assert "not UTF-8 text" in _err(capsys)

@@ -151,7 +151,7 @@ def test_a_render_that_fails_leaves_the_strip_out_with_a_warning(tmp_path, caplo
     path.write_text(CARTPOLE.replace(RENDER, 'render = "badrender:draw"'), encoding="utf-8")
     run = tmp_path / "run"
     with caplog.at_level("WARNING"):
-        assert main(["train", "--domain", str(path), "--trust", "--episodes", "1", "--out", str(run),
+        assert main(["train", "--domain", str(path), "--trust", "--episodes", "3", "--out", str(run),
                      "--no-progress"]) == 0
     assert (run / "summary.json").is_file() and not (run / "episode_strip.png").exists()
     assert any("plant.render failed (RuntimeError: no display)" in r.getMessage() for r in caplog.records)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from pathlib import Path
 
@@ -47,7 +48,14 @@ def _bound(args: argparse.Namespace, out: Path) -> float | None:
         return args.bound
     cached = out / "bound.json"
     if cached.is_file():
-        return float(json.loads(cached.read_text())["bound"])
+        try:
+            value = float(json.loads(cached.read_text(encoding="utf-8"))["bound"])
+        except (ValueError, KeyError, TypeError, UnicodeDecodeError) as exc:
+            raise InputError(f"{cached} is not a bound file ({type(exc).__name__}: {exc}); delete it to solve the "
+                             "bound again, or pass --bound X or --no-bound") from exc
+        if not math.isfinite(value):
+            raise InputError(f"{cached}: the bound {value} is not finite; delete the file to solve it again")
+        return value
     from qreason.io import atomic_write_json
     from sim.bound import optimal_bound
 

@@ -7,6 +7,7 @@ import json
 import math
 
 from qreason.cli.options import add_trust, check_episodes
+from qreason.errors import InputError
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -52,6 +53,8 @@ def run(args: argparse.Namespace) -> int:
     from qreason.domains import parse_plant
 
     check_episodes(args.episodes)
+    if args.seed < 0:
+        raise InputError(f"--seed must be >= 0, got {args.seed}")
     plant = parse_plant(args.plant) if args.plant else None
     controller = Controller.load(args.source, plant=plant, domain=args.domain, seed=args.seed,
                                  trust=args.trust)

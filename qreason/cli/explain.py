@@ -25,7 +25,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("run", metavar="DIR|FILE", help="the folder of a `qreason train` run, or a `qreason export` file "
                    "(its model, the plan it remembers and the ways back; drawn only with --draw)")
-    p.add_argument("--draw", metavar="FILE.png", default=None, help="where to draw (default: DIR/explain.png)")
+    p.add_argument("--draw", metavar="FILE.png", default=None,
+                   help="where to draw (default: DIR/explain.png; the episode against time then goes beside it, "
+                   "FILE_episode.png, instead of DIR/explain_episode.png)")
     p.add_argument("--format", choices=["text", "json"], default="text",
                    help="text (default), or one JSON object on stdout (the schema is in the README)")
     add_trust(p)
@@ -40,6 +42,10 @@ def run(args: argparse.Namespace) -> int:
     from qreason.learner import Learner
     from qreason.runfolder import draw_episode
 
+    if args.draw:
+        from qreason.io import check_image_path
+
+        check_image_path(args.draw)  # before anything is printed
     if Path(args.run).is_file():  # an exported controller: no episodes, the plan it remembers
         return _explain_file(args)
     meta, state = load_checkpoint(args.run, "explain")
@@ -49,7 +55,9 @@ def run(args: argparse.Namespace) -> int:
     _draw_plans(explanation, learner.planner(), Path(args.draw) if args.draw else Path(args.run) / "explain.png",
                 f"{learner.task.name}: the plan followed (red) and the ways back to the goal (blue)", args.format)
     if explanation.episode is not None:
-        target = draw_episode(learner, explanation.episode, Path(args.run) / "explain_episode.png",
+        where = (Path(args.draw).with_name(f"{Path(args.draw).stem}_episode{Path(args.draw).suffix}") if args.draw
+                 else Path(args.run) / "explain_episode.png")
+        target = draw_episode(learner, explanation.episode, where,
                               f"{learner.task.name}: episode {explanation.episode}, the plan explained above")
         if args.format == "text":
             print(f"the episode against time drawn to {target}")

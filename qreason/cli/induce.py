@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from qreason.cli.options import add_trust
+from qreason.cli.options import add_trust, check_episodes
 from qreason.errors import InputError
 from qreason.io import atomic_write_text, ensure_dir
 from qreason.pade import LOCAL_MODELS, WEIGHTS, PadeOptions
@@ -105,8 +105,7 @@ def _collect(args: argparse.Namespace) -> tuple[Samples, dict[str, Any]]:
 
     if args.samples:
         raise InputError("give either a SAMPLES file or --collect, not both")
-    if args.episodes < 1:
-        raise InputError(f"--episodes must be at least 1, got {args.episodes}")
+    check_episodes(args.episodes)
     task = get_task(args.collect, trust=args.trust)
     circular = [n for n in task.measure_wrapped if n in task.conditional]
     samples = experiment(task, np.random.default_rng(args.seed), args.episodes, circular=circular)

@@ -73,6 +73,10 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"--depth must be at least 1, got {args.depth}")
     if args.limit is not None and args.limit < 0:
         raise InputError(f"--limit must be at least 0, got {args.limit}")
+    if args.draw:
+        from qreason.io import check_image_path
+
+        check_image_path(args.draw)  # before anything is printed
     planner = Planner(args.rules, facts=args.facts, time_limit=time_limit(args))
     init, goal = planner.resolve(args.init), planner.resolve(args.goal)
     plans = planner.plans(init, goal, args.depth)

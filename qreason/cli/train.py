@@ -94,6 +94,9 @@ def _settings(args: argparse.Namespace):
         check_episodes(args.episodes)
     if args.experimentation < 1:
         raise InputError(f"--experimentation must be >= 1, got {args.experimentation}")
+    if args.episodes is not None and args.episodes < args.experimentation and not args.init_from:
+        raise InputError(f"--episodes {args.episodes} ends the run inside its {args.experimentation} experimentation "
+                         "episodes, before any model is induced; give more --episodes or fewer --experimentation")
     if args.max_experimentation is not None and args.max_experimentation < args.experimentation:
         raise InputError(f"--max-experimentation ({args.max_experimentation}) must be at least --experimentation "
                          f"({args.experimentation})")
