@@ -3,12 +3,18 @@
 Run: ``python examples/bench_speed.py --seeds 3 --episodes 60`` on an otherwise idle machine.
 Prints the median and the 90th percentile of a planned episode (planning with clingo, execution
 at 50 Hz and refinement included) and of a whole run, against the 6 s an episode takes in real time.
+``--startup`` instead times the command line's start (``qreason --help``, ``qreason --version``,
+``import qreason.learner``) against the interpreter's own (``python -c pass``), each the median
+of ``--repeats`` fresh processes.
 """
 
 from __future__ import annotations
 
 import argparse
+import shutil
 import statistics
+import subprocess
+import sys
 import time
 
 from qreason.domains import get_task
@@ -20,7 +26,12 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=3)
     parser.add_argument("--episodes", type=int, default=60)
+    parser.add_argument("--startup", action="store_true", help="time the command line's start instead")
+    parser.add_argument("--repeats", type=int, default=7, help="fresh processes per --startup measure (7)")
     args = parser.parse_args()
+    if args.startup:
+        startup(args.repeats)
+        return
     wall, cpu, runs = [], [], []
     for seed in range(args.seeds):
         learner = Learner(get_task("cartpole"), LearnerSettings(seed=seed))
@@ -42,6 +53,29 @@ def main() -> None:
     print(f"| planned episode, wall | {1e3 * statistics.median(wall):.1f} ms | {1e3 * pct(wall, 0.9):.1f} ms | 6 s |")
     print(f"| planned episode, CPU | {1e3 * statistics.median(cpu):.1f} ms | {1e3 * pct(cpu, 0.9):.1f} ms | |")
     print(f"| run of {args.episodes} episodes, wall | {statistics.median(runs):.2f} s | {max(runs):.2f} s (max) | |")
+
+
+def startup(repeats: int) -> None:
+    """Print the median wall time of fresh processes: the interpreter, --help, --version, the learner's import."""
+    script = shutil.which("qreason") or str(__import__("pathlib").Path(sys.executable).with_name("qreason"))
+    cases = [("`python -c pass` (the interpreter alone)", [sys.executable, "-c", "pass"]),
+             ("`qreason --help`", [script, "--help"]),
+             ("`qreason --version`", [script, "--version"]),
+             ("`import qreason`", [sys.executable, "-c", "import qreason"]),
+             ("`import qreason.learner`", [sys.executable, "-c", "import qreason.learner"])]
+    print(f"start-up, median of {repeats} fresh processes\n")
+    print("| command | wall | over the interpreter |")
+    print("|---|---|---|")
+    base = None
+    for label, argv in cases:
+        times = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            subprocess.run(argv, stdout=subprocess.DEVNULL, check=True)
+            times.append(time.perf_counter() - t0)
+        median = statistics.median(times)
+        base = median if base is None else base
+        print(f"| {label} | {1e3 * median:.0f} ms | {1e3 * (median - base):+.0f} ms |")
 
 
 if __name__ == "__main__":

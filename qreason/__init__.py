@@ -9,12 +9,14 @@ qualitative state space, plan in ASP with clingo, execute reactively, feed back.
 
 from typing import Any
 
-from qreason.version import __version__
-
 __all__ = ["__version__", "Controller"]
 
 
 def __getattr__(name: str) -> Any:
+    if name == "__version__":  # importlib.metadata is slow to import: only when asked
+        from qreason.version import __version__
+
+        return __version__
     if name == "Controller":
         from qreason.controller import Controller
 

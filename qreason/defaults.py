@@ -8,7 +8,20 @@
 from __future__ import annotations
 
 __all__ = ["MAX_TIME_S", "MAX_TIME_STEPS", "STUCK_STEPS", "EXPERIMENT_HOLD_S", "SWITCH_TOLERANCE", "PAST_BAND",
-           "DEPTH", "MAX_EPISODE_STEPS", "MAX_EPISODES"]
+           "DEPTH", "MAX_EPISODE_STEPS", "MAX_EPISODES", "PADE_K", "PADE_ALPHA", "PADE_LOCAL_MODEL", "PADE_WEIGHTS",
+           "LOCAL_MODELS", "WEIGHTS", "TREE_CCP_ALPHA"]
+
+#: Padé's tube regression (:class:`qreason.pade.PadeOptions`): neighbours per tube, the slope
+#: test's significance level, the local model and the weights along the action, and the choices.
+PADE_K = 40
+PADE_ALPHA = 0.05
+PADE_LOCAL_MODEL = "quadratic"
+PADE_WEIGHTS = "flat"
+LOCAL_MODELS = ("slope", "linear", "quadratic")
+WEIGHTS = ("gaussian", "flat")
+
+#: Cost-complexity pruning of the region tree (:class:`qreason.regions.TreeOptions`).
+TREE_CCP_ALPHA = 0.01
 
 #: The longest episode a description or plant may ask for (a trace of a few variables at this
 #: length is tens of MB; 1e10 steps would ask numpy for 75 GiB).

@@ -39,9 +39,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import stats
-from scipy.spatial import cKDTree
 
+from qreason.defaults import LOCAL_MODELS, PADE_ALPHA, PADE_K, PADE_LOCAL_MODEL, PADE_WEIGHTS, WEIGHTS
 from qreason.errors import InputError
 
 __all__ = ["LOCAL_MODELS", "WEIGHTS", "PadeOptions", "PadeResult", "circular_span", "tube_derivative"]
@@ -51,8 +50,6 @@ _log = logging.getLogger(__name__)
 _FARTHEST_WEIGHT = 0.001
 
 
-LOCAL_MODELS = ("slope", "linear", "quadratic")
-WEIGHTS = ("gaussian", "flat")
 
 
 @dataclass(frozen=True)
@@ -70,10 +67,10 @@ class PadeOptions:
     :param dependent_in_tube: measure the tube's width along ``y`` too (for multi-valued data).
     """
 
-    k: int = 40
-    alpha: float | None = 0.05
-    local_model: str = "quadratic"
-    weights: str = "flat"
+    k: int = PADE_K
+    alpha: float | None = PADE_ALPHA
+    local_model: str = PADE_LOCAL_MODEL
+    weights: str = PADE_WEIGHTS
     exclude_own_group: bool = False
     dependent_in_tube: bool = False
 
@@ -166,6 +163,8 @@ def _neighbours(
         _, counts = np.unique(groups, return_counts=True)
         extra = int(counts.max())
     want = min(n, k + extra)
+    from scipy.spatial import cKDTree  # imported here: scipy's import is slow and most commands need none
+
     tree = cKDTree(points, boxsize=box if np.any(box > 0) else None)
     _, idx = tree.query(points[centers], k=want)
     idx = np.asarray(idx).reshape(m, want)
@@ -333,6 +332,8 @@ def tube_derivative(
     slope_scaled, var, df, ok = _fit(scaled, box, y, idx, along, others, opts, centers)
     with np.errstate(divide="ignore", invalid="ignore"):
         tstat = np.where(var > 0, slope_scaled / np.sqrt(var), np.sign(slope_scaled) * np.inf)
+    from scipy import stats
+
     pvalue = np.where(ok, 2.0 * stats.t.sf(np.abs(tstat), df), np.nan)
     slope = np.where(ok, slope_scaled / scales[along], np.nan)
     sign = np.where(ok, np.sign(slope_scaled), 0.0).astype(np.int8)

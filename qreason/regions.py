@@ -22,9 +22,9 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 
 import numpy as np
-from sklearn.tree import DecisionTreeClassifier
 
 from qreason.boxes import conditions, leaf_boxes, merge
+from qreason.defaults import TREE_CCP_ALPHA
 from qreason.errors import InputError
 from qreason.model import Constraint, QualitativeModel, Region, VariableInfo
 from qreason.pade import PadeOptions, PadeResult, tube_derivative
@@ -58,7 +58,7 @@ class TreeOptions:
         the sample order (``None``: all); bounds the cost of refining a long run's model.
     """
 
-    ccp_alpha: float = 0.01
+    ccp_alpha: float = TREE_CCP_ALPHA
     min_samples_leaf: float = 0.005
     max_depth: int | None = None
     max_samples: int | None = None
@@ -365,6 +365,8 @@ def _from_labels(
         cap = settings.tree.max_samples
         if cap is not None and len(rows) > cap:
             rows = rows[np.linspace(0, len(rows) - 1, cap).astype(np.int64)]
+        from sklearn.tree import DecisionTreeClassifier  # imported here: scikit-learn's import is slow
+
         tree = DecisionTreeClassifier(
             ccp_alpha=settings.tree.ccp_alpha,
             min_samples_leaf=max(1, int(settings.tree.min_samples_leaf * len(rows))),

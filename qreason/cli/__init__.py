@@ -15,7 +15,6 @@ import sys
 from collections.abc import Iterator, Sequence
 from typing import NoReturn
 
-from qreason import __version__
 from qreason.errors import QReasonError
 
 __all__ = ["main", "build_parser", "OneLineParser"]
@@ -32,6 +31,17 @@ class OneLineParser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
+class _Version(argparse.Action):
+    """``--version``: the installed version, looked up only when asked (importlib.metadata is slow)."""
+
+    def __call__(self, parser: argparse.ArgumentParser, namespace: argparse.Namespace, values: object,
+                 option_string: str | None = None) -> None:
+        from qreason.version import __version__
+
+        sys.stdout.write(f"qreason {__version__}\n")
+        parser.exit(0)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The top-level parser with every sub-command registered."""
     import importlib
@@ -41,7 +51,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Learn explainable control policies by qualitative induction, ASP planning "
         "and reactive execution.",
     )
-    parser.add_argument("--version", action="version", version=f"qreason {__version__}")
+    parser.add_argument("--version", action=_Version, nargs=0, help="show the version and exit")
     parser.add_argument(
         "--log",
         choices=["error", "warning", "info", "debug"],

@@ -5,8 +5,6 @@ from __future__ import annotations
 import argparse
 
 from qreason.cli.options import add_trust
-from qreason.domainfile import load_description
-from qreason.domains import shipped_domains, shipped_path
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -76,6 +74,9 @@ def check(name_or_path: str, trust: bool = False) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Print the shipped domains (name, plant, description), or one description file."""
+    from qreason.domainfile import load_description
+    from qreason.domains import shipped_domains, shipped_path
+
     if args.show:
         print(shipped_path(args.show).read_text(encoding="utf-8"), end="")
         return 0

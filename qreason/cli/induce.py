@@ -14,16 +14,16 @@ from __future__ import annotations
 import argparse
 import math
 from pathlib import Path
-from typing import Any
-
-import numpy as np
+from typing import TYPE_CHECKING, Any
 
 from qreason.cli.options import add_trust, check_episodes
+from qreason.defaults import LOCAL_MODELS, PADE_ALPHA, PADE_K, PADE_LOCAL_MODEL, PADE_WEIGHTS, TREE_CCP_ALPHA, WEIGHTS
 from qreason.errors import InputError
 from qreason.io import atomic_write_text, ensure_dir
-from qreason.pade import LOCAL_MODELS, WEIGHTS, PadeOptions
-from qreason.regions import Induction, TreeOptions, induce_full, make_settings
-from qreason.samples import Samples
+
+if TYPE_CHECKING:  # numpy, scipy and scikit-learn load when the command runs, not with the parser
+    from qreason.regions import Induction
+    from qreason.samples import Samples
 
 __all__ = ["register", "run", "MODEL_LP_HEADER"]
 
@@ -85,21 +85,23 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--c", help="conditional variables, comma-separated (e.g. theta,theta_dot)")
     p.add_argument("--circular", help="circular variables, NAME or NAME:PERIOD (default period 2 pi)")
     p.add_argument("--unit", action="append", metavar="NAME=UNIT", help="unit of a variable for the text")
-    p.add_argument("--k", type=int, default=PadeOptions.k, help=f"tube neighbours (default {PadeOptions.k})")
-    p.add_argument("--alpha", type=float, default=PadeOptions.alpha,
-                   help=f"significance level of the slope test (default {PadeOptions.alpha})")
-    p.add_argument("--local-model", choices=LOCAL_MODELS, default=PadeOptions.local_model,
-                   help=f"regression in the tube (default {PadeOptions.local_model})")
-    p.add_argument("--weights", choices=WEIGHTS, default=PadeOptions.weights,
-                   help=f"weights along X in the tube (default {PadeOptions.weights})")
-    p.add_argument("--ccp-alpha", type=float, default=TreeOptions.ccp_alpha,
-                   help=f"cost-complexity pruning of the tree (default {TreeOptions.ccp_alpha})")
+    p.add_argument("--k", type=int, default=PADE_K, help=f"tube neighbours (default {PADE_K})")
+    p.add_argument("--alpha", type=float, default=PADE_ALPHA,
+                   help=f"significance level of the slope test (default {PADE_ALPHA})")
+    p.add_argument("--local-model", choices=LOCAL_MODELS, default=PADE_LOCAL_MODEL,
+                   help=f"regression in the tube (default {PADE_LOCAL_MODEL})")
+    p.add_argument("--weights", choices=WEIGHTS, default=PADE_WEIGHTS,
+                   help=f"weights along X in the tube (default {PADE_WEIGHTS})")
+    p.add_argument("--ccp-alpha", type=float, default=TREE_CCP_ALPHA,
+                   help=f"cost-complexity pruning of the tree (default {TREE_CCP_ALPHA})")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     add_trust(p)
     p.set_defaults(func=run)
 
 
 def _collect(args: argparse.Namespace) -> tuple[Samples, dict[str, Any]]:
+    import numpy as np
+
     from qreason.domains import get_task
     from qreason.experiment import experiment
 
@@ -118,6 +120,12 @@ def _collect(args: argparse.Namespace) -> tuple[Samples, dict[str, Any]]:
 
 
 def _induce(args: argparse.Namespace) -> tuple[Induction, Samples | None]:
+    import numpy as np
+
+    from qreason.pade import PadeOptions
+    from qreason.regions import TreeOptions, induce_full, make_settings
+    from qreason.samples import Samples
+
     collected = None
     defaults: dict[str, Any] = {"units": {}}
     if args.collect:

@@ -10,11 +10,13 @@ import argparse
 import json
 import re
 import sys
+from typing import TYPE_CHECKING
 
 from qreason.cli.options import add_time_limit, time_limit
 from qreason.errors import InputError, NoPlanError
-from qreason.planner import Planner
-from qreason.plans import Knowledge, Plan
+
+if TYPE_CHECKING:
+    from qreason.plans import Knowledge, Plan
 
 __all__ = ["register", "run", "format_plans"]
 
@@ -77,6 +79,8 @@ def run(args: argparse.Namespace) -> int:
         from qreason.io import check_image_path
 
         check_image_path(args.draw)  # before anything is printed
+    from qreason.planner import Planner
+
     planner = Planner(args.rules, facts=args.facts, time_limit=time_limit(args))
     init, goal = planner.resolve(args.init), planner.resolve(args.goal)
     plans = planner.plans(init, goal, args.depth)

@@ -6,8 +6,6 @@ import argparse
 import time
 from pathlib import Path
 
-import numpy as np
-
 from qreason.errors import InputError
 from qreason.io import atomic_write_text, ensure_dir
 
@@ -38,6 +36,8 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"--seed must be >= 0, got {args.seed}")
     out = ensure_dir(args.out)
     pole = CartPole()
+    import numpy as np
+
     rng = np.random.default_rng(args.seed)
     steps = pole.params.episode_steps
     limit = pole.params.force_limit_n
