@@ -212,6 +212,7 @@ class Learner:
             wall_time_s=time.perf_counter() - start,
             terminated=trace.terminated,
             steps=len(trace.rewards),
+            gym_return=_episode_return(self.plant),
         )
         self.summaries.append(summary)
         return summary
@@ -438,3 +439,9 @@ def _without_hold(samples: Samples, trace: EpisodeTrace) -> Samples:
     step = np.clip(samples["step"].astype(int), 0, len(held) - 1)
     keep = ~(held[step] | held[np.maximum(step - 1, 0)])
     return Samples({n: samples[n][keep] for n in samples.names})
+
+
+def _episode_return(plant: Plant) -> float | None:
+    """A gymnasium plant's return for the episode just run (``None`` for another plant)."""
+    value = getattr(plant, "episode_return", None)
+    return None if value is None else float(value)

@@ -250,6 +250,8 @@ class EpisodeSummary:
     :param wall_time_s: the episode's wall time, refinement included.
     :param terminated: the plant ended the episode early (see :attr:`EpisodeTrace.terminated`).
     :param steps: the control steps run.
+    :param gym_return: a gymnasium plant's return for the episode (the sum of its rewards, as
+        gymnasium scores it; ``None`` for another plant). Recorded, never used to learn.
     """
 
     episode: int
@@ -261,3 +263,4 @@ class EpisodeSummary:
     wall_time_s: float = 0.0
     terminated: bool = False
     steps: int = 0
+    gym_return: float | None = None

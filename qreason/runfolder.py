@@ -7,7 +7,8 @@ At every checkpoint ``summary.json`` is written too (``"complete": false``); at 
 holds the files below, ``summary.json`` written last with ``"complete": true``, so a folder whose
 final write failed (a full disk) never looks finished:
 
-* ``summary.json``: ``complete``, ``episode_rewards``, ``balanced``, ``first_balanced_episode``
+* ``summary.json``: ``complete``, ``episode_rewards``, ``gym_returns`` (a gymnasium plant's own
+  return of each episode, else ``null``), ``balanced``, ``first_balanced_episode``
   (1-based or ``null``), ``seed``, ``wall_time_s``, the settings, and the final model as text;
 * ``model.json``, ``model.txt``, ``model.lp`` (and ``model.png``);
 * ``transitions.lp``: every fact of the final situation, replayable with ``qreason plan --facts``;
@@ -127,6 +128,7 @@ def summary_of(learner: Learner, wall_time_s: float, meta: dict[str, Any], compl
         "episode_rewards": rewards,
         "balanced": balanced,
         "kinds": [s.kind for s in learner.summaries],
+        "gym_returns": _gym_returns(learner),
         "terminated": [s.terminated for s in learner.summaries],
         "experimentation_episodes": learner.experiment_episodes,
         "time": {"dt_s": learner.task.domain.dt_s, "episode_steps": learner.task.episode_steps,
@@ -146,6 +148,14 @@ def summary_of(learner: Learner, wall_time_s: float, meta: dict[str, Any], compl
             for sw in learner.switches
         ],
     }
+
+
+def _gym_returns(learner: Learner) -> list[float] | None:
+    """Gymnasium's return of every episode (a gymnasium domain), else ``None``."""
+    returns = [getattr(s, "gym_return", None) for s in learner.summaries]  # older checkpoints have none
+    if not returns or any(r is None for r in returns):
+        return None
+    return [float(r) for r in returns if r is not None]
 
 
 def write_run(learner: Learner, out: str | os.PathLike[str], wall_time_s: float, meta: dict[str, Any],

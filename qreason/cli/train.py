@@ -219,10 +219,19 @@ def _loop(args: argparse.Namespace, learner: Learner, task: Task, out: Path, met
     print(f"{task.name} seed {learner.settings.seed}: {summary['episodes']} episodes in {wall:.1f} s; "
           f"first balanced episode {first if first is not None else 'none'}; "
           f"balanced {sum(summary['balanced'])}/{summary['episodes']}; "
-          f"mean reward of the second half {sum(late) / len(late):.3f}; results in {out}")
+          f"mean reward of the second half {sum(late) / len(late):.3f}{_late_return(summary)}; results in {out}")
     if learner.transferred_from is not None:  # write_run wrote the report: print it, not compute it again
         print(_transfer_line(json.loads((out / "transfer.json").read_text(encoding="utf-8")), learner))
     return 0
+
+
+def _late_return(summary: dict) -> str:
+    """``; gymnasium return of the second half R`` for a gymnasium domain, else nothing."""
+    returns = summary.get("gym_returns")
+    if not returns:
+        return ""
+    late = returns[len(returns) // 2:]
+    return f"; gymnasium return of the second half {sum(late) / len(late):.2f}"
 
 
 def _transfer_line(rep: dict, learner) -> str:
