@@ -25,7 +25,7 @@ from qreason.domains import shipped_path
 GOLDEN = Path(__file__).parent / "golden"
 FUZZ = settings(max_examples=100, deadline=None, derandomize=True, database=None,
                 suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
-FEW = settings(FUZZ, max_examples=25)  # each example trains or loads a run: a few seconds
+FEW = settings(FUZZ, max_examples=12)  # each example loads (and may resume) a run: a few seconds
 
 # one edit: (kind, position in [0, 1), payload)
 EDIT = st.tuples(st.sampled_from(["delete", "insert", "flip", "line"]), st.floats(0, 1, exclude_max=True),
@@ -164,7 +164,7 @@ JSON_LINES = st.one_of(st.just(json.dumps(RECORD)), st.builds(lambda s: json.dum
                                  st.lists(st.floats(allow_nan=True), max_size=3)))
 
 
-@FUZZ
+@settings(FUZZ, max_examples=40)  # each example draws the table's figure
 @given(lines=st.lists(JSON_LINES, max_size=6), torn=st.booleans())
 def test_fuzz_bench_results_files(tmp_path_factory, lines, torn):
     """Whatever results.jsonl holds, scanning never raises, repairing leaves a file that scans clean,

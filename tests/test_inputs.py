@@ -223,7 +223,7 @@ def test_ctrl_c_in_a_grounding_that_never_ends_exits_130_in_one_line(tmp_path):
     loop.write_text("p(0). p(X+1) :- p(X).\n", encoding="utf-8")
     proc = subprocess.Popen([sys.executable, "-m", "qreason", "plan", "--facts", str(GOLDEN / "fig3.lp"),
                              "--facts", str(loop), *PLAN], stderr=subprocess.PIPE, text=True)
-    time.sleep(8)  # well inside the grounding
+    time.sleep(6)  # past the imports, inside the grounding
     start = time.monotonic()
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
