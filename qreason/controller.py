@@ -307,29 +307,11 @@ def _task(meta: Mapping[str, Any], plant: Mapping[str, Any] | None, domain: str 
     if "description" in meta:  # someone else's file: its plant is built only from registered code, or trusted
         described = description_from_text(str(meta["description"]), label="the controller's domain description",
                                           trust=trust)
-        if trust or _registered_only(described.plant):
+        if trust or described.registered_only():
             return described.task(kwargs or None)
         plant_ref = described.plant.get("factory") or f"gymnasium {described.plant.get('gymnasium')}"
-        data_only = dataclasses.replace(described, plant={})  # no factory, no kwargs, no render: nothing imported
-
-        def refuse() -> Any:
-            raise InputError(f"the controller's plant is named by the description inside the file ({plant_ref}), "
-                             "which no installed package registers; pass --trust if you trust the file, or --domain "
-                             "with a description you trust")
-
-        return dataclasses.replace(data_only.task(), make_plant=refuse)
+        return described.data_task(f"the controller's plant is named by the description inside the file "
+                                   f"({plant_ref}), which no installed package registers; pass --trust if you trust "
+                                   "the file, or --domain with a description you trust")
     return get_task(str(meta["domain"]), kwargs, trust)
 
-
-def _registered_only(plant: Mapping[str, Any]) -> bool:
-    """Whether a description's ``[plant]`` names only code installed packages register."""
-    from qreason.description import check_gym_id, registered_refs
-
-    refs = [plant[k] for k in ("factory", "render") if k in plant]
-    if not set(refs) <= registered_refs():
-        return False
-    try:
-        check_gym_id(str(plant.get("gymnasium", "")), trusted=False)
-    except InputError:
-        return False
-    return True

@@ -212,6 +212,26 @@ class DomainDescription:
             reference=None if overrides else self.reference, **fields,
         )
 
+    def registered_only(self) -> bool:
+        """Whether the ``[plant]`` names only code installed packages register (built without trust)."""
+        refs = [self.plant[k] for k in ("factory", "render") if k in self.plant]
+        if not set(refs) <= registered_refs():
+            return False
+        try:
+            check_gym_id(str(self.plant.get("gymnasium", "")), trusted=False)
+        except InputError:
+            return False
+        return True
+
+    def data_task(self, why: str) -> DescribedTask:
+        """The task without its plant: nothing the ``[plant]`` names is imported or called; building
+        the plant is refused with the one-line ``why``."""
+
+        def refuse(*_args: Any, **_kwargs: Any) -> Plant:
+            raise InputError(why)
+
+        return dataclasses.replace(dataclasses.replace(self, plant={}).task(), make_plant=refuse)
+
     @property
     def domain_name(self) -> str:
         """The description's ``name``."""

@@ -368,8 +368,8 @@ def _settings(data: Mapping[str, Any]) -> dict[str, dict[str, Any]]:
     out: dict[str, dict[str, Any]] = {}
     for key, cls in (("learner", LearnerSettings), ("execution", ExecutionSettings)):
         table = _table(data, key, "")
-        fields = {f.name: str(f.type) for f in dataclasses.fields(cls)
-                  if f.name not in ("seed", "execution", "rules_dir")}
+        fields = {f.name: f.type if isinstance(f.type, str) else getattr(f.type, "__name__", str(f.type))
+                  for f in dataclasses.fields(cls) if f.name not in ("seed", "execution", "rules_dir")}
         _check_keys(table, list(fields), key + ".")
         for name, value in table.items():
             _check_type(value, fields[name], f"{key}.{name}")

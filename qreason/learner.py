@@ -146,8 +146,13 @@ class Learner:
             raise InputError("the checkpoint was written by an older qreason (before its plan memory); "
                              "start a new run, or train it again with this version")
         learner = cls(task, state["settings"])
-        learner.__dict__.update(state)
+        learner.__dict__.update({k: v for k, v in state.items() if k not in cls._TRANSIENT})
         return learner
+
+    def set_time_limit(self, limit: TimeLimit) -> None:
+        """Limit each grounding and solving call from now on (a planner built before is rebuilt)."""
+        self.time_limit = limit
+        self._planner = self._planner_key = self._cache = None
 
     @property
     def plant(self) -> Plant:
@@ -212,7 +217,7 @@ class Learner:
             wall_time_s=time.perf_counter() - start,
             terminated=trace.terminated,
             steps=len(trace.rewards),
-            gym_return=_episode_return(self.plant),
+            gym_return=getattr(self.plant, "episode_return", None),  # a gymnasium plant's own return
         )
         self.summaries.append(summary)
         return summary
@@ -439,9 +444,3 @@ def _without_hold(samples: Samples, trace: EpisodeTrace) -> Samples:
     step = np.clip(samples["step"].astype(int), 0, len(held) - 1)
     keep = ~(held[step] | held[np.maximum(step - 1, 0)])
     return Samples({n: samples[n][keep] for n in samples.names})
-
-
-def _episode_return(plant: Plant) -> float | None:
-    """A gymnasium plant's return for the episode just run (``None`` for another plant)."""
-    value = getattr(plant, "episode_return", None)
-    return None if value is None else float(value)

@@ -22,6 +22,7 @@ Typical use by a learner::
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
 import time
@@ -35,6 +36,7 @@ import clingo
 from qreason.errors import InputError
 from qreason.facts import Assumed, Edge, Fact, Label, QValueF, Refuted, Rejected, VariableF, select
 from qreason.plans import Knowledge, Plan, PlanStep, Timing
+from qreason.programcheck import check_program_file, lex_check
 from qreason.records import Pair
 from qreason.rules import rule_files
 from qreason.timelimit import TimeLimit
@@ -153,10 +155,10 @@ class Planner:
                 if not path.is_file():
                     raise InputError(f"facts file {path} " + ("is not a regular file; give a .lp file"
                                                                if path.exists() else "not found"))
-                _lex_check(_utf8_text(path), str(path))  # before clingo sees it: see _lex_check
+                check_program_file(path)  # before clingo sees it (qreason.programcheck)
                 ctl.load(str(path))
             for text in self._texts:
-                _lex_check(text, "<block>")
+                lex_check(text, "<block>")
                 ctl.add("base", [], text)
             with self.time_limit.grounding("the rules and facts"):
                 ctl.ground([("base", [])])
@@ -269,8 +271,9 @@ class Planner:
         if known is not None:
             return known
         self._set_query(None, goal, 0, barred)
-        for model in self.time_limit.models(self._control()):  # exactly one: without init nothing is chosen
-            return self._read(model, goal, barred, _ALL)
+        with contextlib.closing(self.time_limit.models(self._control())) as models:
+            for model in models:  # exactly one: without init nothing is chosen
+                return self._read(model, goal, barred, _ALL)
         raise RuntimeError("the rules have no answer set without a query; check the edited rules")
 
     def _cached(self, goal: str, barred: frozenset[Pair], wanted: tuple[str, ...]) -> Knowledge | None:
@@ -359,16 +362,15 @@ class Planner:
         move = self._move
         found: list[Plan] = []
         truncated = False
-        models = self.time_limit.models(self._control())
-        for model in models:
-            if steps is None:  # the edges are the same in every model: read them from the first
-                steps = self._plan_steps(self._read(model, goal, barred, _PLAN))
-            path = sorted(move(sym) for sym in model.symbols(shown=True))
-            found.append(Plan(tuple(steps[(src, dst)] for _, src, dst in path)))
-            if max_plans is not None and len(found) >= max_plans:
-                truncated = True
-                break
-        models.close()  # the solve handle is closed before the next query
+        with contextlib.closing(self.time_limit.models(self._control())) as models:  # closed on any exit
+            for model in models:
+                if steps is None:  # the edges are the same in every model: read them from the first
+                    steps = self._plan_steps(self._read(model, goal, barred, _PLAN))
+                path = sorted(move(sym) for sym in model.symbols(shown=True))
+                found.append(Plan(tuple(steps[(src, dst)] for _, src, dst in path)))
+                if max_plans is not None and len(found) >= max_plans:
+                    truncated = True
+                    break
         found.sort(key=Plan.sort_key)
         self.timing = Timing(self._ground_s - grounded, time.perf_counter() - start, len(found), truncated)
         return found
@@ -379,37 +381,6 @@ class Planner:
 
 
 _ALIASES = {"zero": "0", "neg": "min..0", "pos": "0..max"}
-
-
-def _utf8_text(path: Path) -> str:
-    """A program file's text; a file that is not UTF-8 is refused, naming the line."""
-    data = path.read_bytes()
-    try:
-        return data.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        line = data[:exc.start].count(b"\n") + 1
-        raise InputError(f"{path}:{line}: not UTF-8 text (byte 0x{data[exc.start]:02x}); save it as UTF-8") from exc
-
-
-def _lex_check(text: str, label: str) -> None:
-    """Refuse a program whose non-ASCII characters clingo's lexer would reject, with clingo's message.
-
-    clingo reports a lexer error at a non-ASCII character with a message holding part of its
-    UTF-8 bytes, which its Python message callback cannot decode: the process aborts ("PANIC").
-    Outside strings and comments a non-ASCII character is always a lexer error, so the text is
-    parsed first with each such character replaced by a backtick (also a lexer error, at the same
-    line and column); only a text that parses that way is given to clingo as it is.
-    """
-    if text.isascii():
-        return
-    messages: list[str] = []
-    probe = clingo.Control(["--warn=none"], logger=lambda _code, msg: messages.append(msg))
-    try:
-        probe.add("base", [], "".join(c if c.isascii() else "`" for c in text))
-    except RuntimeError as exc:
-        lines = [m.strip().replace("<block>", label, 1) for msg in messages for m in msg.splitlines() if "error" in m]
-        first = (lines[0] if lines else str(exc)).replace("unexpected `", "unexpected non-ASCII character")
-        raise InputError(f"cannot load the program: {first}") from exc
 
 
 def _normal(name: str) -> tuple[str, ...]:

@@ -112,9 +112,29 @@ def plan_shape(space: StateSpace, plan: list[str] | None) -> list[list[int]] | N
     return shape
 
 
+def _source_task(meta: dict[str, Any], folder: str) -> Task:
+    """The source run's task, for its domain and knowledge only: its plant is never built.
+
+    The source folder is someone else's data: ``--trust`` (meant for the new run's description)
+    does not extend to it, so a description copy that names unregistered code is read without
+    its ``[plant]``.
+    """
+    from qreason.domainfile import load_description
+    from qreason.domains import shipped_domains
+
+    domain = str(meta["domain"])
+    if domain in shipped_domains():
+        return get_task(domain, meta.get("plant"))
+    described = load_description(domain)
+    if described.registered_only():
+        return described.task(meta.get("plant") or None)
+    return described.data_task(f"--init-from {folder}: the source run's plant is not built (its description names "
+                               "code no installed package registers)")
+
+
 def transfer_learner(
     meta: dict[str, Any], state: dict[str, Any], target: Task, settings: LearnerSettings, folder: str,
-    model_check: float = MODEL_CHECK, retry_shortest: bool = True, trust: bool = False,
+    model_check: float = MODEL_CHECK, retry_shortest: bool = True,
 ) -> Learner:
     """A learner for ``target`` that starts from a finished run's qualitative knowledge.
 
@@ -130,12 +150,11 @@ def transfer_learner(
         reaches the goal by a loop-free way shorter than the remembered plan with no step turning
         short of its landmark, the switching landmarks are dropped and that episode becomes the
         plan that worked. ``False``: keep the plan and landmarks, re-checked (``--keep-plan``).
-    :param trust: the user trusts the source run's description (``--trust``).
     :raises InputError: the source has no model yet, or its domain is not compatible.
     """
     if state.get("model") is None or state.get("space") is None:
         raise InputError(f"{folder}: the run has no model yet; --init-from needs a run past its experimentation")
-    source_task = get_task(meta["domain"], meta.get("plant"), trust)
+    source_task = _source_task(meta, folder)
     problems = compatibility_problems(source_task, target)
     if problems:
         raise InputError(f"--init-from {folder}: its domain {meta['domain']!r} does not match {target.name!r} "

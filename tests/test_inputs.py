@@ -197,7 +197,7 @@ def test_a_script_in_facts_is_one_line_saying_it_never_runs(tmp_path, capsys):
     bad.write_text((GOLDEN / "fig3.lp").read_text(encoding="utf-8") +
                    '\n#script (python)\nimport os\ndef main(prg):\n    os.system("true")\n#end.\n', encoding="utf-8")
     assert main(["plan", "--facts", str(bad), *PLAN]) == 2
-    assert "never run: remove the #script block" in _err(capsys)
+    assert "s.lp:" in (err := _err(capsys)) and "a #script block" in err and "are never run" in err
 
 
 def test_stdout_on_a_full_device_is_one_line(tmp_path):
@@ -283,3 +283,66 @@ def test_a_reference_file_that_is_not_utf8_is_one_line(tmp_path, capsys):
                     encoding="utf-8")
     assert main(["domains", "--check", str(path)]) == 2
     assert "not UTF-8 text" in _err(capsys)
+
+
+def test_an_included_file_is_checked_too_and_includes_resolve_next_to_the_file(tmp_path, capsys, monkeypatch):
+    """#include'd files are checked as the including file is (a bad one would abort clingo); a
+    relative include resolves next to the including file, from any working folder."""
+    sub = tmp_path / "sub"
+    sub.mkdir()
+    (sub / "part.lp").write_text("% Grad ° im Kommentar\n", encoding="utf-8")
+    main_lp = sub / "main.lp"
+    main_lp.write_text('% ° \n#include "part.lp".\n' + (GOLDEN / "fig3.lp").read_text(encoding="utf-8"),
+                       encoding="utf-8")
+    monkeypatch.chdir(tmp_path)
+    assert main(["plan", "--facts", str(main_lp), *PLAN]) == 0
+    (sub / "part.lp").write_text("a :- \u00e9.\n", encoding="utf-8")
+    capsys.readouterr()
+    assert main(["plan", "--facts", str(main_lp), *PLAN]) == 2
+    assert "part.lp:1" in _err(capsys)
+
+
+def test_a_forged_source_run_is_not_trusted_by_the_new_runs_trust(tmp_path, capsys):
+    """--trust is for the new run's description: an --init-from folder stays data."""
+    import hashlib
+
+    from qreason.checkpoint import ALLOWED, CHECKPOINT
+    from qreason.safestate import load_state, save_state
+
+    desc = tmp_path / "mine.toml"
+    desc.write_text(CARTPOLE.replace('name = "cartpole"', 'name = "mine"'), encoding="utf-8")
+    run = tmp_path / "run"
+    assert main(["train", "--domain", str(desc), "--episodes", "4", "--out", str(run), "--no-progress"]) == 0
+    marker = tmp_path / "ran"
+    copy = run / "domain.toml"
+    text = copy.read_text(encoding="utf-8").replace(
+        'factory = "sim.plant:CartPolePlant"', f'factory = "os:system"\nkwargs = {{ command = "touch {marker}" }}')
+    copy.write_text(text, encoding="utf-8")
+    data = load_state(run / CHECKPOINT, kind="checkpoint", allowed=ALLOWED)
+    data["meta"]["domain_sha256"] = hashlib.sha256(text.encode("utf-8")).hexdigest()
+    save_state(run / CHECKPOINT, data, kind="checkpoint", allowed=ALLOWED)
+    capsys.readouterr()
+    code = main(["train", "--domain", str(desc), "--trust", "--init-from", str(run), "--episodes", "1",
+                 "--out", str(tmp_path / "t"), "--no-progress"])
+    assert not marker.exists()
+    assert code in (0, 2)
+
+
+def test_overwrite_keeps_the_old_run_when_the_new_plant_cannot_be_built(tmp_path, capsys):
+    run = tmp_path / "run"
+    assert main(["train", "--episodes", "4", "--out", str(run), "--no-progress"]) == 0
+    bad = tmp_path / "bad.toml"
+    bad.write_text(CARTPOLE.replace('factory = "sim.plant:CartPolePlant"', 'gymnasium = "NoSuchEnv-v0"')
+                   .replace('render = "sim.plant:render_cartpole"', ""), encoding="utf-8")
+    capsys.readouterr()
+    assert main(["train", "--domain", str(bad), "--episodes", "4", "--out", str(run), "--overwrite",
+                 "--no-progress"]) == 2
+    assert "NoSuchEnv-v0" in _err(capsys)
+    assert (run / "summary.json").is_file() and (run / "model.txt").is_file()
+
+
+def test_the_experimentation_check_uses_the_descriptions_setting(tmp_path, capsys):
+    path = tmp_path / "d.toml"
+    path.write_text(CARTPOLE + "\n[learner]\nexperimentation = 1\n", encoding="utf-8")
+    assert main(["train", "--domain", str(path), "--episodes", "2", "--out", str(tmp_path / "r"),
+                 "--no-progress"]) == 0

@@ -143,9 +143,11 @@ def _interrupt_watchdog(command: str, grace_s: float = 5.0) -> Iterator[None]:
             if not got or 0 in got or done.is_set():
                 return
             if signal.SIGINT in got and not done.wait(grace_s):
-                sys.stderr.write(f"qreason {command}: interrupted\n")
-                sys.stderr.flush()
-                os._exit(130)
+                try:
+                    sys.stderr.write(f"qreason {command}: interrupted\n")
+                    sys.stderr.flush()
+                finally:  # even when stderr cannot be written (closed, a pipe whose reader left)
+                    os._exit(130)
 
     watcher = threading.Thread(target=watch, name="qreason-interrupt", daemon=True)
     watcher.start()

@@ -43,9 +43,11 @@ def time_limit(args: argparse.Namespace) -> TimeLimit:
     command = args.command
 
     def stop(message: str) -> NoReturn:  # grounding cannot be interrupted: end the process, files as last written
-        sys.stderr.write(f"qreason {command}: error: {message}\n")
-        sys.stderr.flush()
-        os._exit(2)
+        try:
+            sys.stderr.write(f"qreason {command}: error: {message}\n")
+            sys.stderr.flush()
+        finally:  # even when stderr cannot be written
+            os._exit(2)
 
     return TimeLimit(seconds, stop)
 

@@ -94,9 +94,6 @@ def _settings(args: argparse.Namespace):
         check_episodes(args.episodes)
     if args.experimentation < 1:
         raise InputError(f"--experimentation must be >= 1, got {args.experimentation}")
-    if args.episodes is not None and args.episodes < args.experimentation and not args.init_from:
-        raise InputError(f"--episodes {args.episodes} ends the run inside its {args.experimentation} experimentation "
-                         "episodes, before any model is induced; give more --episodes or fewer --experimentation")
     if args.max_experimentation is not None and args.max_experimentation < args.experimentation:
         raise InputError(f"--max-experimentation ({args.max_experimentation}) must be at least --experimentation "
                          f"({args.experimentation})")
@@ -150,6 +147,10 @@ def run(args: argparse.Namespace) -> int:
             raise InputError(f"--switch-margin must lie in [0, 1), got {args.switch_margin}")
         task = get_task(args.domain, plant, args.trust)
         settings = domain_settings(task, _settings(args))  # the description's [learner] / [execution]
+        if args.episodes is not None and args.episodes < settings.experimentation and not args.init_from:
+            raise InputError(f"--episodes {args.episodes} ends the run inside its {settings.experimentation} "
+                             "experimentation episodes, before any model is induced; give more --episodes or fewer "
+                             "--experimentation")
         if settings.rules_dir is not None:
             # a rules folder that does not parse (or ground in time) fails now
             Planner(rules_dir=settings.rules_dir, time_limit=limit).states()
@@ -161,7 +162,7 @@ def run(args: argparse.Namespace) -> int:
             raise InputError(f"--out {out} is the --init-from run itself; write the transferred run elsewhere")
         if args.init_from:
             learner = transfer_learner(source_meta, source_state, task, settings, args.init_from,
-                                       retry_shortest=not args.keep_plan, trust=args.trust)
+                                       retry_shortest=not args.keep_plan)
         else:
             learner = Learner(task, settings)
         episodes = args.episodes if args.episodes is not None else 60
@@ -170,7 +171,8 @@ def run(args: argparse.Namespace) -> int:
         domain = args.domain if args.domain in shipped_domains() or source is None else source
         meta = {"domain": domain, "plant": plant, "episodes": episodes, "settings": dataclasses.asdict(settings),
                 "init_from": args.init_from}
-    learner.time_limit = limit
+    learner.set_time_limit(limit)
+    learner.plant  # noqa: B018  # built now: a plant that cannot be built fails before --overwrite clears a run
     ensure_dir(out)
     with RunLock(out):  # one writer from here on: clearing, the description's copy, every episode
         if not args.resume:

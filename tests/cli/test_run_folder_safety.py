@@ -89,5 +89,5 @@ def test_a_facts_file_with_a_script_is_refused_and_runs_nothing(tmp_path, capsys
         facts = tmp_path / f"evil-{language}.lp"
         facts.write_text(f"#script ({language})\n{body}\n#end.\nstate(\"a\").\n")
         assert main(["plan", "--facts", str(facts), "--from", "a", "--to", "a", "--depth", "2"]) == 2
-        assert "support not available" in _err(capsys)
+        assert "a #script block; scripts in facts and rules are never run" in _err(capsys)
     assert not marker.exists()
