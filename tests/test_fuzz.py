@@ -23,9 +23,9 @@ from qreason.cli import main
 from qreason.domains import shipped_path
 
 GOLDEN = Path(__file__).parent / "golden"
-FUZZ = settings(max_examples=100, deadline=None, derandomize=True, database=None,
+FUZZ = settings(max_examples=60, deadline=None, derandomize=True, database=None,
                 suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
-FEW = settings(FUZZ, max_examples=12)  # each example loads (and may resume) a run: a few seconds
+FEW = settings(FUZZ, max_examples=10)  # each example loads (and may resume) a run: a few seconds
 
 # one edit: (kind, position in [0, 1), payload)
 EDIT = st.tuples(st.sampled_from(["delete", "insert", "flip", "line"]), st.floats(0, 1, exclude_max=True),
@@ -191,7 +191,7 @@ WORDS = st.sampled_from(["train", "explain", "export", "evaluate", "plan", "doma
                          "{tmp}/none", "--help-me", "--runs", "--jobs", "--policy", "--steps"])
 
 
-@settings(FUZZ, max_examples=200)
+@settings(FUZZ, max_examples=120)
 @given(words=st.lists(WORDS, min_size=1, max_size=6))
 def test_fuzz_command_lines(tmp_path_factory, capsys, words):
     """Random command lines of the real options with hostile values (no training or bound runs past

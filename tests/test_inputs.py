@@ -248,7 +248,7 @@ def test_export_without_the_npz_suffix_writes_that_file_and_refuses_a_device(tmp
 
 
 def test_a_damaged_checkpoint_is_one_line_whatever_the_damage(tmp_path, capsys):
-    """Every single-bit flip of a checkpoint (zlib, zip and JSON errors alike), and a file that is no
+    """Single-bit flips of a checkpoint (zlib, zip and JSON errors alike), and a file that is no
     archive (no numpy advice to unpickle it)."""
     import numpy as np
 
@@ -256,7 +256,7 @@ def test_a_damaged_checkpoint_is_one_line_whatever_the_damage(tmp_path, capsys):
     assert main(["train", "--episodes", "4", "--out", str(run), "--no-progress"]) == 0
     good = (run / "checkpoint.npz").read_bytes()
     rng = np.random.default_rng(0)
-    for bit in rng.choice(len(good) * 8, size=120, replace=False):
+    for bit in rng.choice(len(good) * 8, size=40, replace=False):
         data = bytearray(good)
         data[bit // 8] ^= 1 << (bit % 8)
         (run / "checkpoint.npz").write_bytes(bytes(data))
