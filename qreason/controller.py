@@ -307,10 +307,8 @@ def _task(meta: Mapping[str, Any], plant: Mapping[str, Any] | None, domain: str 
     if "description" in meta:  # someone else's file: its plant is built only from registered code, or trusted
         described = description_from_text(str(meta["description"]), label="the controller's domain description",
                                           trust=trust)
-        if trust or described.registered_only():
-            return described.task(kwargs or None)
         plant_ref = described.plant.get("factory") or f"gymnasium {described.plant.get('gymnasium')}"
-        return described.data_task(f"the controller's plant is named by the description inside the file "
+        return described.safe_task(kwargs, f"the controller's plant is named by the description inside the file "
                                    f"({plant_ref}), which no installed package registers; pass --trust if you trust "
                                    "the file, or --domain with a description you trust")
     return get_task(str(meta["domain"]), kwargs, trust)

@@ -232,6 +232,13 @@ class DomainDescription:
 
         return dataclasses.replace(dataclasses.replace(self, plant={}).task(), make_plant=refuse)
 
+    def safe_task(self, overrides: Mapping[str, Any] | None, why: str) -> DescribedTask:
+        """:meth:`task` when the description is trusted or names only registered code, else
+        :meth:`data_task` (someone else's description: its plant is refused with ``why``)."""
+        if self.trusted or self.registered_only():
+            return self.task(overrides or None)
+        return self.data_task(why)
+
     @property
     def domain_name(self) -> str:
         """The description's ``name``."""

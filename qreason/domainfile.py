@@ -103,6 +103,7 @@ from qreason.description import REF, DescribedTask, DomainDescription, domain_se
 from qreason.domain import ControlVariable, Domain, Variable
 from qreason.errors import InputError
 from qreason.expression import Expression, number
+from qreason.io import decode_utf8
 from qreason.records import ExecutionSettings, LearnerSettings
 from qreason.task import TERMINATIONS
 
@@ -412,11 +413,7 @@ def load_description(path: str | Path, trust: bool = False) -> DomainDescription
         data = p.read_bytes()
     except OSError as exc:
         raise InputError(f"cannot read domain description {p}: {exc.strerror}") from exc
-    try:
-        text = data.decode("utf-8-sig")  # -sig: a byte-order mark some editors write is no part of the TOML
-    except UnicodeDecodeError as exc:
-        line = data[:exc.start].count(b"\n") + 1
-        raise InputError(f"{p.name}:{line}: not UTF-8 text (byte 0x{data[exc.start]:02x}); save it as UTF-8") from exc
+    text = decode_utf8(data, p.name, bom=True)
     return description_from_text(text, str(p.resolve()), p.name, trust)
 
 

@@ -25,8 +25,21 @@ __all__ = [
     "atomic_save_npz",
     "atomic_savefig",
     "check_image_path",
+    "decode_utf8",
     "ensure_dir",
 ]
+
+
+def decode_utf8(data: bytes, label: str, bom: bool = False) -> str:
+    """``data`` as UTF-8 text, or the one-line :class:`InputError` naming ``label``'s line.
+
+    :param bom: skip a leading byte-order mark (some editors write one).
+    """
+    try:
+        return data.decode("utf-8-sig" if bom else "utf-8")
+    except UnicodeDecodeError as exc:
+        line = data[:exc.start].count(b"\n") + 1
+        raise InputError(f"{label}:{line}: not UTF-8 text (byte 0x{data[exc.start]:02x}); save it as UTF-8") from exc
 
 
 def ensure_dir(path: str | os.PathLike[str]) -> Path:

@@ -176,10 +176,7 @@ class Planner:
 
     def _first_message(self, exc: Exception) -> str:
         lines = [line.strip() for msg in self._messages for line in msg.splitlines() if "error" in line]
-        first = lines[0] if lines else " ".join(str(exc).split())
-        if "python support not available" in first or "lua support not available" in first:
-            first += " (scripts in facts and rules are never run: remove the #script block)"
-        return first
+        return lines[0] if lines else " ".join(str(exc).split())
 
     def _ground(self, depth: int) -> None:
         ctl = self._control()

@@ -18,18 +18,9 @@ from pathlib import Path
 import clingo
 
 from qreason.errors import InputError
+from qreason.io import decode_utf8
 
 __all__ = ["check_program_file", "lex_check"]
-
-
-def _utf8_text(path: Path) -> str:
-    """A program file's text; a file that is not UTF-8 is refused, naming the line."""
-    data = path.read_bytes()
-    try:
-        return data.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        line = data[:exc.start].count(b"\n") + 1
-        raise InputError(f"{path}:{line}: not UTF-8 text (byte 0x{data[exc.start]:02x}); save it as UTF-8") from exc
 
 
 _INCLUDE = re.compile(r'#include\s*(?:"([^"]*)"|<([^>]*)>)\s*\.')
@@ -43,7 +34,7 @@ def check_program_file(path: Path, seen: set[Path] | None = None) -> None:
     if real in seen:
         return
     seen.add(real)
-    text = _utf8_text(path)
+    text = decode_utf8(path.read_bytes(), str(path))
     lex_check(text, str(path))
     for quoted, angled in _INCLUDE.findall(text):
         included = Path(quoted or angled)

@@ -125,11 +125,8 @@ def _source_task(meta: dict[str, Any], folder: str) -> Task:
     domain = str(meta["domain"])
     if domain in shipped_domains():
         return get_task(domain, meta.get("plant"))
-    described = load_description(domain)
-    if described.registered_only():
-        return described.task(meta.get("plant") or None)
-    return described.data_task(f"--init-from {folder}: the source run's plant is not built (its description names "
-                               "code no installed package registers)")
+    return load_description(domain).safe_task(meta.get("plant"), f"--init-from {folder}: the source run's plant is "
+                                              "not built (its description names code no installed package registers)")
 
 
 def transfer_learner(

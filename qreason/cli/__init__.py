@@ -123,6 +123,8 @@ def _interrupt_watchdog(command: str, grace_s: float = 5.0) -> Iterator[None]:
     import signal
     import threading
 
+    from qreason.cli.options import end_process  # here, not in the thread: the main thread may hold the import lock
+
     if threading.current_thread() is not threading.main_thread():
         yield
         return
@@ -143,11 +145,7 @@ def _interrupt_watchdog(command: str, grace_s: float = 5.0) -> Iterator[None]:
             if not got or 0 in got or done.is_set():
                 return
             if signal.SIGINT in got and not done.wait(grace_s):
-                try:
-                    sys.stderr.write(f"qreason {command}: interrupted\n")
-                    sys.stderr.flush()
-                finally:  # even when stderr cannot be written (closed, a pipe whose reader left)
-                    os._exit(130)
+                end_process(f"qreason {command}: interrupted", 130)
 
     watcher = threading.Thread(target=watch, name="qreason-interrupt", daemon=True)
     watcher.start()

@@ -12,7 +12,7 @@ from qreason.defaults import MAX_EPISODES
 from qreason.errors import InputError
 from qreason.timelimit import TimeLimit
 
-__all__ = ["add_trust", "add_time_limit", "time_limit", "check_episodes"]
+__all__ = ["add_trust", "add_time_limit", "time_limit", "check_episodes", "end_process"]
 
 
 def add_trust(p: argparse.ArgumentParser) -> None:
@@ -43,13 +43,19 @@ def time_limit(args: argparse.Namespace) -> TimeLimit:
     command = args.command
 
     def stop(message: str) -> NoReturn:  # grounding cannot be interrupted: end the process, files as last written
-        try:
-            sys.stderr.write(f"qreason {command}: error: {message}\n")
-            sys.stderr.flush()
-        finally:  # even when stderr cannot be written
-            os._exit(2)
+        end_process(f"qreason {command}: error: {message}", 2)
 
     return TimeLimit(seconds, stop)
+
+
+def end_process(line: str, code: int) -> NoReturn:
+    """Print ``line`` on stderr and end the process at once with ``code`` (from a watchdog thread,
+    while the main thread is stuck in C code); it ends even when stderr cannot be written."""
+    try:
+        sys.stderr.write(line + "\n")
+        sys.stderr.flush()
+    finally:
+        os._exit(code)
 
 
 def check_episodes(episodes: int, flag: str = "--episodes") -> None:
