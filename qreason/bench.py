@@ -4,9 +4,9 @@ Results are appended to ``results.jsonl`` in the output folder as each job finis
 stopped sweep resumes without recomputing finished jobs: Ctrl-C cancels the queued jobs and
 terminates the worker processes at once, and lines a killed process left torn are dropped (the
 file is rewritten atomically without them) and their jobs run again. Both backends call the same
-:func:`run_job`, so the same seeds give the same results either way. :func:`report` turns the
-results into the paper's Figure 5 (mean episode reward against episode, with a 95% band and the
-optimal-control bound) and a Markdown table.
+:func:`run_job`, so the same seeds give the same results either way. :func:`report`
+(:mod:`qreason.benchreport`) turns the results into the paper's Figure 5 (mean episode reward
+against episode, with a 95% band and the optimal-control bound) and a Markdown table.
 
 Algorithms: ``qualitative`` (the default qreason loop, with landmark discovery),
 ``qualitative-plain`` (without it), ``observed-only`` (observed transitions only, nothing
@@ -23,7 +23,6 @@ import json
 import logging
 import os
 import signal
-import statistics
 import threading
 import time
 from collections.abc import Callable, Iterable, Iterator
@@ -32,8 +31,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
+from qreason.benchreport import ALGORITHM_ORDER, RANDOM_REWARD, report
 from qreason.errors import InputError
 
 __all__ = [
@@ -47,17 +45,19 @@ __all__ = [
     "sweep",
     "report",
     "RANDOM_REWARD",
+    "DEFAULT_DOMAIN",
+    "record_domain",
 ]
 
 log = logging.getLogger(__name__)
 
-ALGORITHMS = ("qualitative", "qualitative-plain", "observed-only", "ddpg")
-#: The mean episode reward of uniformly random forces on the cart-pole (the "0%" of the table).
-RANDOM_REWARD = -8.38
+ALGORITHMS = ALGORITHM_ORDER
 RESULTS = "results.jsonl"
+#: The domain a sweep runs unless told otherwise: the paper's cart-pole.
+DEFAULT_DOMAIN = "cartpole"
 
 
-def _qualitative(seed: int, episodes: int, variant: str) -> dict[str, Any]:
+def _qualitative(seed: int, episodes: int, variant: str, domain: str = DEFAULT_DOMAIN) -> dict[str, Any]:
     from qreason.domains import get_task
     from qreason.learner import Learner, LearnerSettings
 
@@ -67,34 +67,49 @@ def _qualitative(seed: int, episodes: int, variant: str) -> dict[str, Any]:
     elif variant == "observed-only":
         settings = replace(settings, discover_landmarks=False, transitions="observed", max_experimentation=3,
                            alternate_experiments=False, execution=replace(settings.execution, plan_choice="uniform"))
-    learner = Learner(get_task("cartpole"), settings)
+    from qreason.description import domain_settings
+
+    task = get_task(domain)
+    learner = Learner(task, domain_settings(task, settings))
     for _ in range(episodes):
         learner.run_episode()
     return {
         "rewards": [s.reward for s in learner.summaries],
         "balanced": [s.balanced for s in learner.summaries],
-        "env_steps": episodes * learner.task.episode_steps,
+        "env_steps": int(sum(s.steps for s in learner.summaries)),
     }
 
 
-def _ddpg(seed: int, episodes: int) -> dict[str, Any]:
-    from qreason.baselines.ddpg import train_ddpg
+def _ddpg(seed: int, episodes: int, domain: str = DEFAULT_DOMAIN) -> dict[str, Any]:
+    if domain == DEFAULT_DOMAIN:  # the paper's baseline on its own environment (the README's figures)
+        from qreason.baselines.ddpg import train_ddpg
 
-    result = train_ddpg(episodes, seed, final_eval=False)
+        result = train_ddpg(episodes, seed, final_eval=False)
+    else:
+        from qreason.baselines.ddpg import train_ddpg_task
+        from qreason.domains import get_task
+
+        result = train_ddpg_task(get_task(domain), episodes, seed)
     return {"rewards": [float(r) for r in result.episode_rewards], "balanced": [bool(b) for b in result.balanced],
             "env_steps": int(result.env_steps)}
 
 
-def run_job(algo: str, seed: int, episodes: int) -> dict[str, Any]:
-    """Run one (algorithm, seed) job; the record it returns is what ``results.jsonl`` holds."""
+def run_job(algo: str, seed: int, episodes: int, domain: str = DEFAULT_DOMAIN) -> dict[str, Any]:
+    """Run one (algorithm, seed) job on ``domain``; the record it returns is what ``results.jsonl`` holds."""
     if algo not in ALGORITHMS:
         raise InputError(f"unknown algorithm {algo!r}; choose from {', '.join(ALGORITHMS)}")
     from threadpoolctl import threadpool_limits
 
     start = time.perf_counter()
     with threadpool_limits(limits=1):  # one job, one core: BLAS threads only fight the other jobs
-        out = _ddpg(seed, episodes) if algo == "ddpg" else _qualitative(seed, episodes, algo)
-    return {"algo": algo, "seed": seed, "episodes": episodes, **out, "wall_time_s": time.perf_counter() - start}
+        out = _ddpg(seed, episodes, domain) if algo == "ddpg" else _qualitative(seed, episodes, algo, domain)
+    return {"algo": algo, "seed": seed, "episodes": episodes, "domain": domain, **out,
+            "wall_time_s": time.perf_counter() - start}
+
+
+def record_domain(record: dict[str, Any]) -> str:
+    """The domain a record was run on (records from before ``--domain`` ran the paper's cart-pole)."""
+    return str(record.get("domain", DEFAULT_DOMAIN))
 
 
 #: The fields every record in ``results.jsonl`` holds, with the JSON types they must have.
@@ -194,11 +209,18 @@ def repair_results(folder: str | os.PathLike[str]) -> int:
     return bad
 
 
-def missing_jobs(algos: Iterable[str], runs: int, episodes: int,
-                 results: Iterable[dict[str, Any]]) -> list[tuple[str, int, int]]:
-    """The (algorithm, seed, episodes) jobs of a sweep that ``results`` holds no record of, in run order."""
-    done = {(r["algo"], r["seed"], r["episodes"]) for r in results}
-    return [(a, s, episodes) for a in algos for s in range(runs) if (a, s, episodes) not in done]
+Job = tuple[str, int, int, str]  # (algorithm, seed, episodes, domain)
+
+
+def missing_jobs(algos: Iterable[str], runs: int, episodes: int, results: Iterable[dict[str, Any]],
+                 domain: str = DEFAULT_DOMAIN, seed_start: int = 0) -> list[Job]:
+    """The (algorithm, seed, episodes, domain) jobs of a sweep that ``results`` holds no record of, in run order.
+
+    :param runs: seeds ``seed_start .. seed_start + runs - 1`` per algorithm.
+    """
+    done = {(r["algo"], r["seed"], r["episodes"], record_domain(r)) for r in results}
+    seeds = range(seed_start, seed_start + runs)
+    return [(a, s, episodes, domain) for a in algos for s in seeds if (a, s, episodes, domain) not in done]
 
 
 def worker_count(jobs: int, todo: int, cpus: int | None = None) -> int:
@@ -257,7 +279,7 @@ def _ignore_sigint() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
-def _local_sweep(todo: list[tuple[str, int, int]], workers: int,
+def _local_sweep(todo: list[Job], workers: int,
                  finished: Callable[[dict[str, Any]], None]) -> None:
     """Run ``todo`` on ``workers`` processes, handing each record to ``finished`` as it lands.
 
@@ -302,6 +324,8 @@ def sweep(
     backend: str = "local",
     address: str | None = None,
     progress: Callable[[dict[str, Any]], None] | None = None,
+    domain: str = DEFAULT_DOMAIN,
+    seed_start: int = 0,
 ) -> list[dict[str, Any]]:
     """Run every missing (algorithm, seed) job and append its record; return all records.
 
@@ -312,7 +336,7 @@ def sweep(
     (:func:`repair_results`) and their jobs run again.
 
     :param algos: algorithm names (see :data:`ALGORITHMS`).
-    :param runs: seeds ``0 .. runs - 1`` per algorithm.
+    :param runs: seeds ``seed_start .. seed_start + runs - 1`` per algorithm.
     :param episodes: episodes per run.
     :param out: the output folder (created; ``results.jsonl`` there is resumed).
     :param jobs: parallel jobs (local worker processes, or Ray CPUs of a local Ray instance),
@@ -322,6 +346,8 @@ def sweep(
     :param backend: ``local`` (processes) or ``ray`` (Ray tasks; ``address`` names an existing
         cluster, ``None`` starts a local one for the run).
     :param progress: called with every finished record.
+    :param domain: the domain every job runs on (a shipped name or a description file).
+    :param seed_start: the first seed.
     """
     algos = list(algos)
     for algo in algos:
@@ -330,6 +356,8 @@ def sweep(
     for name, value in (("runs", runs), ("episodes", episodes), ("jobs", jobs)):
         if value < 1:
             raise InputError(f"--{name} must be >= 1, got {value}")
+    if seed_start < 0:
+        raise InputError(f"--seed-start must be >= 0, got {seed_start}")
     if backend not in ("local", "ray"):
         raise InputError(f"backend must be local or ray, got {backend!r}")
     folder = Path(out)
@@ -339,7 +367,7 @@ def sweep(
         log.warning("dropped %d bad line(s) (torn, unreadable or repeated) from %s; missing jobs are run again",
                     dropped, folder / RESULTS)
     results = load_results(folder)
-    todo = missing_jobs(algos, runs, episodes, results)
+    todo = missing_jobs(algos, runs, episodes, results, domain, seed_start)
     workers = worker_count(jobs, len(todo))
     log.info("%d jobs to run on %d worker(s), %d records already there", len(todo), workers, len(results))
 
@@ -357,7 +385,7 @@ def sweep(
     return load_results(folder)
 
 
-def _ray_sweep(todo: list[tuple[str, int, int]], jobs: int, address: str | None,
+def _ray_sweep(todo: list[Job], jobs: int, address: str | None,
                finished: Callable[[dict[str, Any]], None]) -> None:
     """Run ``todo`` as Ray tasks; on any exception (Ctrl-C included) cancel the unfinished ones."""
     try:
@@ -387,59 +415,3 @@ def _ray_sweep(todo: list[tuple[str, int, int]], jobs: int, address: str | None,
     finally:
         if started:
             ray.shutdown()
-
-
-# -- the report --------------------------------------------------------------------------------
-def _curves(results: list[dict[str, Any]], algo: str) -> np.ndarray:
-    rows = [r["rewards"] for r in results if r["algo"] == algo]
-    n = min(len(r) for r in rows)
-    return np.array([r[:n] for r in rows])
-
-
-def _first_reaching(curve: np.ndarray, level: float) -> int | None:
-    hits = np.flatnonzero(curve >= level)
-    return int(hits[0]) + 1 if hits.size else None
-
-
-def report(results: list[dict[str, Any]], out: str | os.PathLike[str], bound: float | None = None,
-           level_episode: int = 150) -> str:
-    """Write ``figure5.png`` and ``table.md`` for the results; return the table.
-
-    :param bound: the optimal-control bound, drawn as a line and used as the table's "100%".
-    :param level_episode: DDPG's mean reward at this episode is the level the others must reach.
-    """
-    from qreason.io import atomic_write_text
-    from qreason.plots.bench import plot_figure5
-
-    algos = [a for a in ALGORITHMS if any(r["algo"] == a for r in results)]
-    curves = {a: _curves(results, a) for a in algos}
-    ddpg = curves.get("ddpg")
-    levels: dict[str, float] = {}
-    if ddpg is not None and ddpg.shape[1] >= 1:
-        mean = ddpg.mean(axis=0)
-        at = min(level_episode, mean.size)
-        levels[f"DDPG ep. {at}"] = float(mean[max(0, at - 10) : at].mean())  # its mean over episodes at-9..at
-        levels["DDPG last"] = float(mean[-10:].mean())
-    head = ["algorithm", "runs", "episodes"] + [f"reaches {k} ({v:.3f})" for k, v in levels.items()] + [
-        "first balanced (median / worst)", "final mean reward (last 10%)", "random -> bound", "wall time / run",
-        "env steps / run"]
-    rows = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    for algo in algos:
-        runs = [r for r in results if r["algo"] == algo]
-        curve = curves[algo].mean(axis=0)
-        firsts = [next((i + 1 for i, b in enumerate(r["balanced"]) if b), None) for r in runs]
-        known = [f for f in firsts if f is not None]
-        first = f"{statistics.median(known):g} / {'never' if None in firsts else max(known)}" if known else "never"
-        tail = max(1, curve.size // 10)
-        final = float(curve[-tail:].mean())
-        frac = f"{100 * (final - RANDOM_REWARD) / (bound - RANDOM_REWARD):.1f}%" if bound is not None else "-"
-        reach = [str(_first_reaching(curve, v) or "never") for v in levels.values()]
-        wall = statistics.mean(r["wall_time_s"] for r in runs)
-        steps = statistics.mean(r["env_steps"] for r in runs)
-        rows.append("| " + " | ".join([algo, str(len(runs)), str(curve.size), *reach, first, f"{final:.3f}", frac,
-                                        f"{wall:.1f} s", f"{steps:,.0f}"]) + " |")
-    table = "\n".join(rows) + "\n"
-    folder = Path(out)
-    atomic_write_text(folder / "table.md", table)
-    plot_figure5(curves, folder / "figure5.png", bound=bound)
-    return table

@@ -19,6 +19,8 @@ from typing import Any
 
 from qreason import (
     acceleration,
+    guard,
+    linearhold,
     memory,
     model,
     pade,
@@ -43,6 +45,8 @@ OLD_CHECKPOINT = "checkpoint.pkl"
 #: The classes a checkpoint (or an exported controller) may hold, by ``module.QualName``.
 ALLOWED: dict[str, type] = {class_name(c): c for c in (
     acceleration.AccelerationField,
+    guard.Response,
+    linearhold.LinearHold,
     memory.PlanMemory,
     model.Constraint, model.QualitativeModel, model.Region, model.VariableInfo,
     pade.PadeOptions, pade.PadeResult,

@@ -1,7 +1,8 @@
 """A controller you can take away: what a run learned, acting on observations, learning nothing.
 
 A :class:`Controller` holds the qualitative model, the state space, the observed transitions,
-the reachable-acceleration fields and the plan that worked, and runs the same executor with
+the reachable-acceleration fields, the plan that worked, the goal's regulator and the wall guard
+where the domain needs them, and runs the same executor with
 re-planning by clingo as training does (:mod:`qreason.assembly`, :class:`~qreason.episode.PlannedEpisode`),
 with every learning step left out: no refinement, no new landmark, no tuning. A failed plan step
 is still barred for the rest of the episode and a new plan is made, as in training.
@@ -32,6 +33,7 @@ from qreason.checkpoint import ALLOWED, load_checkpoint
 from qreason.episode import Chooser, PlannedEpisode, choose_by
 from qreason.errors import InputError
 from qreason.expression import observe_all
+from qreason.guard import Guard
 from qreason.io import atomic_path
 from qreason.planner import CachedPlans
 from qreason.records import EpisodeTrace, LearnerSettings
@@ -70,7 +72,9 @@ class Controller:
 
     :param task: the task it acts in (its domain gives the variables, controls and goal).
     :param knowledge: what was learned: ``settings``, ``model``, ``space``, ``observed``,
-        ``fields``, ``top_speeds``, ``circular``, ``preferred``, ``rules`` (see :meth:`save`).
+        ``fields``, ``top_speeds``, ``circular``, ``preferred``, ``rules`` (see :meth:`save`), and
+        where the domain has them ``linear_hold`` (the goal's regulator, :mod:`qreason.linearhold`)
+        and ``guard_lines`` (the wall guard's lines, :mod:`qreason.guard`).
     :param meta: how to rebuild the task: ``domain`` (a shipped name or ``description`` TOML
         text) and ``plant`` (keyword arguments).
     :param seed: seeds the generator of the plan choices with ``deterministic=False`` and of
@@ -91,6 +95,9 @@ class Controller:
         self.planner = make_planner(settings, self.space, self.model, k["observed"], rules=rules)
         self._plans = CachedPlans(self.planner)
         self.executor = make_executor(task, settings.execution, k["circular"], k["fields"], k["top_speeds"])
+        self.linear_hold = k.get("linear_hold")  # files from before the linear hold have none
+        self.guard = Guard.of(task)
+        self.guard.responses.update(k.get("guard_lines") or {})
         self.rng = np.random.default_rng(seed)
         self._random_choice: Chooser = choose_by(self.execution)
         self._episodes: dict[int, PlannedEpisode] = {}
@@ -162,7 +169,8 @@ class Controller:
     def _episode(self, rng: np.random.Generator, deterministic: bool = True, plant: Any = None) -> PlannedEpisode:
         """A new episode over what was learned: the remembered plan first, plans chosen as ``deterministic`` says."""
         return PlannedEpisode(self.task, self.space, self.model, self._plans, self.executor, self.settings.execution,
-                              rng, choose=self._chooser(deterministic), plant=plant, preferred=self.preferred)
+                              rng, choose=self._chooser(deterministic), plant=plant, preferred=self.preferred,
+                              guard=self.guard.fresh(), linear_hold=self.linear_hold)
 
     def _chooser(self, deterministic: bool) -> Chooser:
         return _first_shortest if deterministic else self._random_choice
@@ -279,6 +287,8 @@ def knowledge_of(state: Mapping[str, Any], task: Task) -> dict[str, Any]:
         "circular": sorted(state["_circular"]),
         "preferred": list(memory.preferred) if memory.preferred else None,
         "rules": rules,
+        "linear_hold": state.get("linear_hold"),
+        "guard_lines": dict(Guard.of(task, state.get("traces") or []).responses),
     }
 
 

@@ -29,6 +29,8 @@ import numpy as np
 from qreason.abstraction import abstract_trace
 from qreason.errors import NoPlanError
 from qreason.executor import Executor, StepGoal
+from qreason.guard import Guard
+from qreason.linearhold import LinearHold
 from qreason.model import QualitativeModel
 from qreason.plans import Plan, PlanStep, choose_plan
 from qreason.records import EpisodeTrace, ExecutionSettings, Pair, PlanRecord
@@ -77,22 +79,29 @@ class PlannedEpisode:
         observation, then :meth:`control` and :meth:`observe` once per control step.
     :param preferred: a remembered plan (its state names) to follow first when the episode starts
         in its first state; any later plan is searched as usual.
+    :param guard: keeps bounded positions off their walls (:mod:`qreason.guard`; ``None``: no walls):
+        where it brakes, its control replaces the executor's.
+    :param linear_hold: the regulator that holds a goal over several chains (:mod:`qreason.linearhold`);
+        without one, the goal of the planned variables is held as for one chain.
     """
 
     def __init__(self, task: Task, space: StateSpace, model: QualitativeModel, planner: PlanSource,
                  executor: Executor, settings: ExecutionSettings, rng: np.random.Generator,
                  choose: Chooser | None = None, plant: Plant | None = None,
-                 preferred: Sequence[str] | None = None) -> None:
+                 preferred: Sequence[str] | None = None, guard: Guard | None = None,
+                 linear_hold: LinearHold | None = None) -> None:
         self.task, self.space, self.model, self.planner = task, space, model, planner
         settings = settings.resolved(task.domain.dt_s)
         self.executor, self.settings, self.rng = executor, settings, rng
         self.choose = choose if choose is not None else choose_by(settings)
         self.plant = plant  # None: a new one from the task when the episode runs
+        self.guard = guard if guard is not None and guard.active else None
         self.preferred = list(preferred) if preferred else None
         domain = task.domain
         self.names = domain.names
         self.goal_name = space.locate([domain.goal[n] for n in self.names]).name
-        self.hold = goal_hold(task)
+        self.hold = goal_hold(task, space.planned)  # what the executor aims at in the goal: the planned variables
+        self.linear_hold = linear_hold
         bands = {v.name: v.band for v in domain.variables}
         hold_time_s = getattr(executor, "hold_time_s", None)  # an executor without a smooth hold decides every step
         self.hold_time_s = (hold_time_s(self.hold, bands, domain.dt_s)
@@ -243,6 +252,9 @@ class PlannedEpisode:
         held = None
         if not self.holding:
             self.hold_integral = 0.0
+        elif self.linear_hold is not None:  # a goal over several chains: the regulator
+            u = self.linear_hold.control(obs)
+            held = {c.name: float(v) for c, v in zip(controls, u, strict=True)}
         elif self.hold_time_s is not None:  # the goal reached: held smoothly where it can be
             held = self.executor.hold(values, self.hold, self.hold_time_s, self.hold_integral)
             if held is None:  # full scale now: no integral wound up meanwhile
@@ -259,11 +271,18 @@ class PlannedEpisode:
             self.u = np.array([decision.controls[name] for name in names])
         else:
             self.random_left -= 1
+        if self.guard is not None:
+            brake = self.guard.check(obs)
+            if brake is not None:
+                self.u = self.u.copy()
+                self.u[0], self.held_now = brake, False
         return self.u
 
     def observe(self, nxt: np.ndarray) -> None:
         """Take the observation after the control step: the states passed, progress, failure, stuck."""
         t, nxt = self.t, np.asarray(nxt, dtype=float)
+        if self.guard is not None:
+            self.guard.step(self.obs, float(self.u[0]), nxt)
         there = self.space.locate(nxt)
         assert self.here is not None, "start() first"
         if there.name != self.current:

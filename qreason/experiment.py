@@ -20,15 +20,16 @@ import numpy as np
 
 from qreason.errors import InputError
 from qreason.executor import Chain
+from qreason.guard import Guard
 from qreason.records import EpisodeTrace
 from qreason.samples import Samples, below_speed_limit, random_schedule, samples_from_positions
 from qreason.task import Plant, Task, terminated, true_observation
 
-__all__ = ["random_episode", "episode_samples", "chains_of", "experiment"]
+__all__ = ["random_episode", "episode_samples", "chains_of", "experiment", "without_hold"]
 
 
 def random_episode(task: Task, plant: Plant, rng: np.random.Generator, previous: np.ndarray | None = None,
-                   alternate: bool = False) -> tuple[EpisodeTrace, np.ndarray]:
+                   alternate: bool = False, guard: Guard | None = None) -> tuple[EpisodeTrace, np.ndarray]:
     """One episode of random controls held for random durations.
 
     :param task: the task (controls and their limits, step time, episode length, hold range).
@@ -37,6 +38,9 @@ def random_episode(task: Task, plant: Plant, rng: np.random.Generator, previous:
     :param previous: the first control values of the previous experiment (``None``: none).
     :param alternate: mirror a control's schedule about its neutral value when it would start on
         the same side as ``previous``.
+    :param guard: keeps bounded positions off their walls (:mod:`qreason.guard`): where it brakes,
+        its control replaces the schedule's (the trace holds the controls applied; a braking run is
+        a segment of its own). It learns from every step.
     :returns: the trace (kind ``experiment``; it stops where the plant terminates the episode) and
         the segment id of every step (one id per held value, counted from 0).
     """
@@ -60,14 +64,24 @@ def random_episode(task: Task, plant: Plant, rng: np.random.Generator, previous:
             segments = seg[0]
     rewards = np.empty(steps)
     ended = None
+    guarded = False
     for t in range(steps):
+        if guard is not None and guard.active:
+            brake = guard.check(obs[-1])
+            if brake is not None:
+                controls[t, 0], guarded = brake, True
         nxt, rewards[t] = plant.step(controls[t])
         obs.append(np.asarray(nxt, dtype=float))
+        if guard is not None and guard.active:
+            guard.step(obs[-2], float(controls[t, 0]), obs[-1])
         if truths is not None:
             truths.append(true_observation(plant))
         if terminated(plant):  # nothing after the plant's end is a sample of it
             ended = t + 1
             break
+    if guarded:  # one segment per held value of the controls applied
+        changed = np.any(controls[1:] != controls[:-1], axis=1)
+        segments = np.concatenate([[0], np.cumsum(changed)]).astype(np.int64)
     trace = EpisodeTrace(controls, np.array(obs), rewards, kind="experiment",
                          true_observations=np.array(truths) if truths is not None else None)
     if ended is not None:
@@ -159,3 +173,19 @@ def experiment(task: Task, rng: np.random.Generator, episodes: int, plant: Plant
         parts.append(episode_samples(task, trace, e, chains, segments=segments + offset))
         offset += int(segments.max()) + 1
     return Samples({n: np.concatenate([p[n] for p in parts]) for n in parts[0].names})
+
+
+def without_hold(samples: Samples, trace: EpisodeTrace) -> Samples:
+    """``samples`` of ``trace`` without those of its smooth hold of the goal.
+
+    There the control is a smooth function of the state (closed-loop data, small controls at one
+    spot): it cannot tell the control's effect from the state's, so Padé would read constraints
+    into it and the acceleration field would be outweighed in its bins. A sample goes when the
+    step it is differenced at, or the one before, was held.
+    """
+    held = trace.held
+    if held is None or not len(samples):
+        return samples
+    step = np.clip(samples["step"].astype(int), 0, len(held) - 1)
+    keep = ~(held[step] | held[np.maximum(step - 1, 0)])
+    return Samples({n: samples[n][keep] for n in samples.names})

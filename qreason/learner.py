@@ -30,8 +30,10 @@ from qreason.assembly import chains, make_executor, make_planner
 from qreason.episode import PlannedEpisode
 from qreason.errors import InputError
 from qreason.executor import Chain, Executor
-from qreason.experiment import episode_samples, random_episode
+from qreason.experiment import episode_samples, random_episode, without_hold
+from qreason.guard import Guard
 from qreason.knowledge import StartingKnowledge
+from qreason.linearhold import LinearHold, fit_linear_hold, needs_linear_hold
 from qreason.memory import PlanMemory
 from qreason.model import QualitativeModel, model_changes
 from qreason.planner import CachedPlans, Planner
@@ -39,7 +41,7 @@ from qreason.records import EpisodeSummary, EpisodeTrace, ExecutionSettings, Lea
 from qreason.regions import Induction, TreeOptions, induce_full, make_settings
 from qreason.samples import Samples
 from qreason.situation import situation_facts
-from qreason.statespace import StateSpace
+from qreason.statespace import StateSpace, planned_variables
 from qreason.switching import SwitchingLandmark
 from qreason.task import Plant, Task
 from qreason.timelimit import TimeLimit
@@ -72,6 +74,7 @@ class Learner:
         self.transitions = TransitionTable()
         self.fields: dict[str, AccelerationField] = {}
         self.top_speeds: dict[str, float] = {}
+        self.linear_hold: LinearHold | None = None  # the goal's regulator when it holds an unplanned chain
         self.summaries: list[EpisodeSummary] = []
         self.memory = PlanMemory(self.settings.discover_landmarks, self.settings.switch_tolerance,
                                  self.settings.switch_margin)
@@ -197,7 +200,8 @@ class Learner:
                 execution = replace(execution, hold="bang-bang")  # the full-scale hold teaches the field first
             trace = PlannedEpisode(
                 self.task, self.space, self.model, self._plans_source(), self.executor(),
-                execution, self.rng, plant=self.plant, preferred=preferred,
+                execution, self.rng, plant=self.plant, preferred=preferred, guard=Guard.of(self.task, self.traces),
+                linear_hold=self.linear_hold,
             ).run()
         self._feedback(trace)
         if trace.kind == "planned":
@@ -244,7 +248,7 @@ class Learner:
             return False
         domain = self.task.domain
         control = domain.controls[0]
-        for chain in self.chains():
+        for chain in self.chains(planned_only=True):
             goal, field_ = domain.goal.get(chain.position), self.fields.get(chain.position)
             if goal is None:
                 continue
@@ -274,7 +278,7 @@ class Learner:
         """One episode of random controls held for random durations (:func:`~qreason.experiment.random_episode`)."""
         previous = [t.controls[0] for t in self.traces if t.kind == "experiment"][-1:]
         trace, _ = random_episode(self.task, self.plant, self.rng, previous[0] if previous else None,
-                                  alternate=self.settings.alternate_experiments)
+                                  alternate=self.settings.alternate_experiments, guard=Guard.of(self.task, self.traces))
         return trace
 
     # -- feedback and refinement ---------------------------------------------------------------
@@ -290,7 +294,7 @@ class Learner:
 
     def _samples_of(self, traces: list[EpisodeTrace], first: int) -> Samples:
         chains = self.chains()
-        parts = [_without_hold(episode_samples(self.task, tr, first + e, chains, self.settings.drop_switch_samples),
+        parts = [without_hold(episode_samples(self.task, tr, first + e, chains, self.settings.drop_switch_samples),
                                tr) for e, tr in enumerate(traces)]
         return Samples({n: np.concatenate([p[n] for p in parts]) for n in parts[0].names})
 
@@ -345,6 +349,15 @@ class Learner:
             self._abstracted = 0
         self._abstract_evidence()
         self._fit_fields()
+        self._fit_linear_hold()
+
+    def _fit_linear_hold(self) -> None:
+        """The goal's regulator (:mod:`qreason.linearhold`), where the goal holds a chain no plan covers."""
+        assert self.samples is not None and self.space is not None
+        chains, planned = self.chains(), self.space.planned or self.task.domain.names
+        periods = {c.position: c.period for c in chains if c.period is not None}
+        self.linear_hold = (fit_linear_hold(self.task, self.samples, chains, planned, periods)
+                            if needs_linear_hold(self.task.domain.goal, planned, chains) else None)
 
     def _abstract_evidence(self) -> None:
         """Abstract the episodes not yet abstracted (a source run's first) into observed transitions."""
@@ -360,17 +373,19 @@ class Learner:
 
     def _space_for(self, model: QualitativeModel) -> StateSpace:
         """The state space of ``model`` with the discovered switching landmarks added."""
-        space = StateSpace.from_domain(self.task.domain, model, circular=self._circular)
+        domain = self.task.domain
+        space = StateSpace.from_domain(domain, model, circular=self._circular,
+                                       planned=planned_variables(domain, model))
         for sw in self.switches:
             space = space.with_landmark(sw.variable, sw.value)
         return space
 
     def _fit_fields(self) -> None:
-        """The reachable-acceleration field of every chain, and the top speeds seen."""
+        """The reachable-acceleration field of every planned chain, and the top speeds seen."""
         domain = self.task.domain
         assert self.samples is not None
         control = domain.controls[0]
-        for chain in self.chains():
+        for chain in self.chains(planned_only=True):
             pos, vel = chain.position, chain.velocity
             var = domain.variable(pos)
             bounds = (var.low, var.high) if var.low is not None and var.high is not None else None
@@ -416,9 +431,11 @@ class Learner:
         assert self._cache is not None
         return self._cache
 
-    def chains(self) -> list[Chain]:
-        """The derivative chain of every induced acceleration, with its period once discovered circular."""
-        return chains(self.task, self._circular)
+    def chains(self, planned_only: bool = False) -> list[Chain]:
+        """The derivative chain of every induced acceleration, with its period once discovered circular
+        (``planned_only``: those plans are made over; the goal's regulator holds the others)."""
+        planned = self.space.planned if planned_only and self.space is not None else None
+        return [c for c in chains(self.task, self._circular) if planned is None or c.position in planned]
 
     def executor(self) -> Executor:
         """The executor with the current acceleration fields and top speeds."""
@@ -428,19 +445,3 @@ class Learner:
     def execution(self) -> ExecutionSettings:
         """The execution settings with every time put in the domain's own time (:meth:`ExecutionSettings.resolved`)."""
         return self.settings.execution.resolved(self.task.domain.dt_s)
-
-
-def _without_hold(samples: Samples, trace: EpisodeTrace) -> Samples:
-    """``samples`` of ``trace`` without those of its smooth hold of the goal.
-
-    There the control is a smooth function of the state (closed-loop data, small controls at one
-    spot): it cannot tell the control's effect from the state's, so Padé would read constraints
-    into it and the acceleration field would be outweighed in its bins. A sample goes when the
-    step it is differenced at, or the one before, was held.
-    """
-    held = trace.held
-    if held is None or not len(samples):
-        return samples
-    step = np.clip(samples["step"].astype(int), 0, len(held) - 1)
-    keep = ~(held[step] | held[np.maximum(step - 1, 0)])
-    return Samples({n: samples[n][keep] for n in samples.names})

@@ -52,7 +52,7 @@ from qreason.facts import (
 from qreason.model import QualitativeModel
 from qreason.quantity import SAME, QuantitySpace, QValue, dedupe
 
-__all__ = ["QualitativeState", "StateSpace", "as_trace"]
+__all__ = ["QualitativeState", "StateSpace", "as_trace", "planned_variables"]
 
 log = logging.getLogger(__name__)
 
@@ -82,29 +82,40 @@ class StateSpace:
     :param spaces: one quantity space per observed variable, in column order.
     :param derivatives: ``(x, y)`` pairs meaning ``x' = y`` (``y`` may be unobserved).
     :param controls: the control variable names.
+    :param planned: the variables plans are made over (``None``: every one; see :func:`planned_variables`).
     """
 
     spaces: tuple[QuantitySpace, ...]
     derivatives: tuple[tuple[str, str], ...] = ()
     controls: tuple[str, ...] = ()
+    planned: tuple[str, ...] | None = None
 
     # -- construction --------------------------------------------------------------------------
     @classmethod
     def from_domain(
-        cls, domain: Domain, model: QualitativeModel | None = None, circular: Iterable[str] = ()
+        cls, domain: Domain, model: QualitativeModel | None = None, circular: Iterable[str] = (),
+        planned: Iterable[str] | None = None,
     ) -> StateSpace:
         """Landmarks from the model's boundaries, the initial and goal values and the range ends.
 
         :param domain: the variables, chains, controls, initial and goal values.
         :param model: the induced model whose region boundaries become landmarks.
         :param circular: variables already known to be circular.
+        :param planned: the variables plans are made over (default: every one;
+            :func:`planned_variables`). Any other has one qualitative value, ``min..max`` (no
+            landmark, not circular), so that plans neither name nor wait for it; the ends of a
+            bounded range are kept off by the executor's guard (:mod:`qreason.guard`).
         """
         velocities = set(domain.velocities())
-        circular = set(circular)
+        planned = set(domain.names if planned is None else planned)
+        circular = set(circular) & planned
         spaces = []
         for var in domain.variables:
             marks = set(model.boundaries(var.name)) if model is not None else set()
             marks.update(v[var.name] for v in (domain.initial, domain.goal) if var.name in v)
+            if var.name not in planned:
+                spaces.append(QuantitySpace(var.name, var.unit, (), velocity=var.name in velocities, band=var.band))
+                continue
             if var.name in velocities:
                 marks.add(0.0)
                 low, high = -math.inf, math.inf
@@ -114,7 +125,9 @@ class StateSpace:
                 marks.update(b for b in (low, high) if math.isfinite(b))
             spaces.append(QuantitySpace(var.name, var.unit, tuple(dedupe(marks)), low, high,
                                         velocity=var.name in velocities, band=var.band))
-        space = cls(tuple(spaces), tuple(domain.derivatives), tuple(c.name for c in domain.controls))
+        kept = tuple(n for n in domain.names if n in planned)
+        space = cls(tuple(spaces), tuple(domain.derivatives), tuple(c.name for c in domain.controls),
+                    None if kept == domain.names else kept)
         return space.with_circular(circular) if circular else space
 
     def with_circular(self, names: Iterable[str]) -> StateSpace:
@@ -273,6 +286,30 @@ class StateSpace:
         :param model: see :meth:`facts`.
         """
         return emit(self.facts(model))
+
+
+def planned_variables(domain: Domain, model: QualitativeModel | None) -> tuple[str, ...]:
+    """The variables plans are made over: every chain (position and velocity) the model's regions
+    depend on, and every variable in no chain; every variable when no region depends on any chain.
+
+    A chain no region is conditioned on behaves the same (qualitatively) wherever it is, e.g. the
+    cart of a cart-pole, whose induced ``x_ddot = Q+(F)`` holds everywhere: planning over its values
+    would multiply the states without adding a distinction the model makes, and a plan would fail
+    whenever it drifts differently. Its goal values are reached and held at the goal (the hold
+    covers every goal variable, :mod:`qreason.linearhold`) and the ends of a bounded range are kept
+    off by the guard (:mod:`qreason.guard`).
+
+    :param domain: the variables and chains.
+    :param model: the induced model (``None``: nothing induced yet, every variable).
+    """
+    conditioned = {name for region in (model.regions if model is not None else ())
+                   for name in region.conditions}
+    chains = [(x, y) for x, y in domain.derivatives if x in domain.names and y in domain.names]
+    in_chain = {v for pair in chains for v in pair}
+    used = {v for pair in chains if set(pair) & conditioned for v in pair}
+    if not used:
+        return domain.names
+    return tuple(n for n in domain.names if n in used or n not in in_chain)
 
 
 def _within(v: QValue, low: float | None, high: float | None) -> bool:

@@ -10,6 +10,8 @@ steps that happen only by drifting (a position entering a landmark while its vel
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+
 from qreason.defaults import PAST_BAND
 from qreason.executor import StepGoal
 from qreason.quantity import QuantitySpace, QValue
@@ -72,15 +74,18 @@ def step_goal(space: StateSpace, src: str, dst: str) -> StepGoal:
     return StepGoal(positions, velocities)
 
 
-def goal_hold(task: Task) -> StepGoal:
+def goal_hold(task: Task, planned: Iterable[str] | None = None) -> StepGoal:
     """The goal's own plan: stay at the goal values (positions the shorter way, velocities to them).
 
     :param task: the task (its domain's goal values and derivative chains).
+    :param planned: only these variables' goal values (default: every one).
     """
     domain = task.domain
     velocity_names = set(domain.velocities())
-    positions = {n: (v, 0) for n, v in domain.goal.items() if n not in velocity_names}
-    velocities = {n: v for n, v in domain.goal.items() if n in velocity_names}
+    keep = set(domain.goal if planned is None else planned)
+    goal = {n: v for n, v in domain.goal.items() if n in keep}
+    positions = {n: (v, 0) for n, v in goal.items() if n not in velocity_names}
+    velocities = {n: v for n, v in goal.items() if n in velocity_names}
     return StepGoal(positions, velocities)
 
 

@@ -12,7 +12,11 @@ The cart-pole is deterministic, so the best open-loop force sequence is the best
 * **Constraints** -- ``Z[:, 0]`` is the simulator's reset state (hanging down, at rest);
   ``-force_limit_n <= U <= force_limit_n``; ``|theta_dot| <= max_speed_rad_s`` at every step node
   (the simulator applies its speed cap after each step, so this is exactly the condition that
-  the cap never acts when the forces are replayed).
+  the cap never acts when the forces are replayed). On a track (``track_half_length_m``)
+  ``|x|`` stays within it at every node (leaving it is a fail state), and an
+  :class:`EndCondition` bounds chosen state variables over the last steps (``|x| <= 0.5 m`` over
+  the last 2 s: the cart brought back to the centre; an angle's bound as
+  ``cos(theta) >= cos(tolerance)``, so it holds whichever way round the pole went up).
 * **Objective** -- maximise the episode reward, the mean of ``-(theta^2 + 0.1 theta_dot^2)`` over
   the 300 states *after* each step. The wrap of ``theta`` to ``(-pi, pi]`` is not smooth, so
   during the solve ``theta^2`` is replaced by a soft-min of ``(theta + 2 pi k)^2`` over
@@ -44,8 +48,16 @@ import casadi as ca
 import numpy as np
 
 from sim.cartpole import CartPole, CartPoleParams, reward, wrap_angle
+from sim.guesses import (
+    InitialGuess,
+    back_swing_guess,
+    cosine_ramp_guess,
+    initial_guesses,
+    random_force_guess,
+)
 
 __all__ = [
+    "STATE_NAMES", "EndCondition",
     "SOFTMIN_TEMPERATURE", "InitialGuess", "StartResult", "BoundResult", "initial_guesses", "cosine_ramp_guess",
     "back_swing_guess", "random_force_guess", "solve_from", "optimal_bound", "swing_up_time_s",
 ]
@@ -56,21 +68,44 @@ TWO_PI = 2.0 * math.pi
 SOFTMIN_TEMPERATURE = 0.05
 """Temperature (rad^2) of the soft-min of ``(theta + 2 pi k)^2``: it is within ``0.05 ln 5`` of the min."""
 _SUCCESS = {"Solve_Succeeded", "Solved_To_Acceptable_Level"}
+STATE_NAMES = ("x", "x_dot", "theta", "theta_dot")
+"""The simulator's state variables, in the order of its state vector (``x`` in m, ``theta`` in rad)."""
+TRACK_MARGIN_M = 1e-6
+"""The solver keeps the cart this far inside the track's ends, so that the replay never leaves it."""
 
 
 @dataclass(frozen=True)
-class InitialGuess:
-    """An initial guess for the solver.
+class EndCondition:
+    """Bounds on state variables over the last steps of the episode (a task's success criterion).
 
-    :param name: a short description printed in the table of starts.
-    :param states: guessed states ``(x, x_dot, theta, theta_dot)``, shape ``(4, T + 1)``, ``theta``
-        unwrapped (continuous).
-    :param forces_n: guessed forces, shape ``(T,)``.
+    :param last_steps: how many of the last states (after each step) are bounded.
+    :param limits: state variable (one of :data:`STATE_NAMES`) -> the largest ``|value|`` allowed;
+        for ``theta`` the distance from upright the short way round.
     """
 
-    name: str
-    states: np.ndarray
-    forces_n: np.ndarray
+    last_steps: int
+    limits: dict[str, float] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        unknown = sorted(set(self.limits) - set(STATE_NAMES))
+        if unknown:
+            raise ValueError(f"EndCondition: unknown state variable {unknown[0]!r}; known: {', '.join(STATE_NAMES)}")
+        if not (isinstance(self.last_steps, int) and self.last_steps >= 1):
+            raise ValueError(f"EndCondition.last_steps must be an integer >= 1, got {self.last_steps!r}")
+        bad = [k for k, v in self.limits.items() if not (math.isfinite(v) and v > 0)]
+        if bad:
+            raise ValueError(f"EndCondition: the limit of {bad[0]} must be a positive number, "
+                             f"got {self.limits[bad[0]]!r}")
+
+    def met(self, states: np.ndarray) -> bool:
+        """Whether the states ``(4, T + 1)`` meet the condition (with a 1e-6 slack for the solver)."""
+        tail = states[:, -self.last_steps:]
+        for name, limit in self.limits.items():
+            row = tail[STATE_NAMES.index(name)]
+            value = np.abs(wrap_angle(row)) if name == "theta" else np.abs(row)
+            if float(np.max(value)) > limit + 1e-6:
+                return False
+        return True
 
 
 @dataclass
@@ -86,6 +121,9 @@ class StartResult:
     :param replay_reward: episode reward of the solver's forces replayed in the simulator.
     :param swing_up_time_s: see :func:`swing_up_time_s` (``None``: not upright at the end).
     :param peak_speed_deg_s: largest ``|theta_dot|`` at a step node.
+    :param max_abs_x_m: the cart's largest distance from the start.
+    :param final_x_m: the cart's position at the end.
+    :param final_x_dot_m_s: its speed at the end.
     :param forces_n: the solver's forces (clipped to the limit), shape ``(T,)``.
     :param states: the solver's states, ``theta`` unwrapped, shape ``(4, T + 1)``.
     """
@@ -99,6 +137,9 @@ class StartResult:
     replay_reward: float
     swing_up_time_s: float | None
     peak_speed_deg_s: float
+    max_abs_x_m: float
+    final_x_m: float
+    final_x_dot_m_s: float
     forces_n: np.ndarray = field(repr=False)
     states: np.ndarray = field(repr=False)
 
@@ -122,6 +163,11 @@ class BoundResult:
     :param theta_rad: the solver's angles, wrapped to ``(-pi, pi]``, shape ``(T + 1,)``.
     :param theta_dot_rad_s: the solver's angular speeds, shape ``(T + 1,)``.
     :param replay_theta_rad: the simulator's angles when the forces are replayed.
+    :param x_m: the solver's cart positions, shape ``(T + 1,)``.
+    :param x_dot_m_s: the solver's cart speeds.
+    :param replay_max_abs_x_m: the replayed cart's largest distance from the start (on a track it
+        must stay within it).
+    :param end: the end condition the solve was subject to (``None``: none).
     :param starts: every start tried, in order.
     :param params: the plant.
     :param solve_time_s: total wall time of all solves.
@@ -138,6 +184,10 @@ class BoundResult:
     theta_rad: np.ndarray
     theta_dot_rad_s: np.ndarray
     replay_theta_rad: np.ndarray
+    x_m: np.ndarray
+    x_dot_m_s: np.ndarray
+    replay_max_abs_x_m: float
+    end: EndCondition | None
     starts: list[StartResult]
     params: CartPoleParams
     solve_time_s: float
@@ -167,6 +217,10 @@ class BoundResult:
             "time_s": self.time_s.tolist(),
             "theta_rad": self.theta_rad.tolist(),
             "theta_dot_rad_s": self.theta_dot_rad_s.tolist(),
+            "x_m": self.x_m.tolist(),
+            "x_dot_m_s": self.x_dot_m_s.tolist(),
+            "replay_max_abs_x_m": self.replay_max_abs_x_m,
+            "end_condition": None if self.end is None else asdict(self.end),
         }
 
 
@@ -185,99 +239,6 @@ def swing_up_time_s(theta_rad: np.ndarray, dt_s: float, tolerance_deg: float = 1
     if last == len(theta_rad) - 1:
         return None
     return (last + 1) * dt_s
-
-
-def _targets(theta0_rad: float) -> tuple[float, float]:
-    """The nearest upright angle (a multiple of 2 pi) and the one the other way round."""
-    near = TWO_PI * round(theta0_rad / TWO_PI)
-    far = near + (TWO_PI if theta0_rad >= near else -TWO_PI)
-    return near, far
-
-
-def _states_from_theta(theta_rad: np.ndarray, dt_s: float) -> np.ndarray:
-    states = np.zeros((4, theta_rad.size))
-    states[2] = theta_rad
-    states[3] = np.gradient(theta_rad, dt_s)
-    return states
-
-
-def cosine_ramp_guess(params: CartPoleParams, ramp_s: float, far_way: bool = False) -> InitialGuess:
-    """``theta`` moves from the start to upright along a half cosine over ``ramp_s``; forces 0.
-
-    :param params: the plant.
-    :param ramp_s: duration of the ramp.
-    :param far_way: go round to the upright on the other side (the mirrored swing-up).
-    """
-    steps = params.episode_steps
-    time_s = np.arange(steps + 1) * params.dt_s
-    theta0 = float(wrap_angle(params.initial_theta_rad))
-    target = _targets(theta0)[1 if far_way else 0]
-    frac = np.clip(time_s / ramp_s, 0.0, 1.0)
-    theta = theta0 + (target - theta0) * 0.5 * (1.0 - np.cos(math.pi * frac))
-    way = ", the other way" if far_way else ""
-    return InitialGuess(f"cosine ramp {ramp_s:g} s{way}", _states_from_theta(theta, params.dt_s), np.zeros(steps))
-
-
-def back_swing_guess(params: CartPoleParams, back_rad: float = 0.5, back_s: float = 0.35,
-                     ramp_s: float = 1.6) -> InitialGuess:
-    """``theta`` first swings ``back_rad`` away from upright over ``back_s``, then ramps up over ``ramp_s``.
-
-    :param params: the plant.
-    :param back_rad: amplitude of the back-swing.
-    :param back_s: duration of the back-swing.
-    :param ramp_s: duration of the half-cosine ramp from the back-swing to upright.
-    """
-    steps = params.episode_steps
-    time_s = np.arange(steps + 1) * params.dt_s
-    theta0 = float(wrap_angle(params.initial_theta_rad))
-    target = _targets(theta0)[0]
-    away = -math.copysign(1.0, target - theta0) if target != theta0 else 1.0
-    peak = theta0 + away * back_rad
-    first = 0.5 * (1.0 - np.cos(math.pi * np.clip(time_s / back_s, 0.0, 1.0)))
-    second = 0.5 * (1.0 - np.cos(math.pi * np.clip((time_s - back_s) / ramp_s, 0.0, 1.0)))
-    theta = np.where(time_s <= back_s, theta0 + (peak - theta0) * first, peak + (target - peak) * second)
-    name = f"back-swing {math.degrees(back_rad):.0f} deg then ramp {ramp_s:g} s"
-    return InitialGuess(name, _states_from_theta(theta, params.dt_s), np.zeros(steps))
-
-
-def random_force_guess(params: CartPoleParams, seed: int, pole: CartPole | None = None) -> InitialGuess:
-    """Uniform random forces and the states the simulator reaches with them.
-
-    :param params: the plant.
-    :param seed: seed of the forces.
-    :param pole: a simulator of ``params`` to reuse (built when ``None``).
-    """
-    pole = pole if pole is not None else CartPole(params)
-    rng = np.random.default_rng(seed)
-    limit = params.force_limit_n
-    forces = rng.uniform(-limit, limit, size=params.episode_steps)
-    states = pole.rollout(forces).T.copy()
-    states[2] = np.unwrap(states[2])
-    return InitialGuess(f"random forces, seed {seed}", states, forces)
-
-
-def initial_guesses(params: CartPoleParams, n_starts: int, pole: CartPole | None = None) -> list[InitialGuess]:
-    """The first ``n_starts`` of the standard starts: five smooth guesses, then random-force ones.
-
-    Order: cosine ramps of 1.5 s, 2 s the other way round, 1 s and 3 s, a back-swing guess, then
-    random forces with seeds 0, 1, ...
-
-    :param params: the plant.
-    :param n_starts: how many (>= 1).
-    :param pole: a simulator of ``params`` to reuse.
-    """
-    if n_starts < 1:
-        raise ValueError(f"n_starts must be >= 1, got {n_starts}")
-    smooth = [
-        lambda: cosine_ramp_guess(params, 1.5),
-        lambda: cosine_ramp_guess(params, 2.0, far_way=True),
-        lambda: cosine_ramp_guess(params, 1.0),
-        lambda: cosine_ramp_guess(params, 3.0),
-        lambda: back_swing_guess(params),
-    ]
-    guesses = [make() for make in smooth[:n_starts]]
-    guesses += [random_force_guess(params, seed, pole) for seed in range(n_starts - len(guesses))]
-    return guesses
 
 
 def _soft_theta_sq(theta: ca.MX, temperature: float) -> ca.MX:
@@ -299,6 +260,7 @@ def solve_from(
     softmin_temperature: float = SOFTMIN_TEMPERATURE,
     upright_tolerance_deg: float = 10.0,
     ipopt_output: bool | None = None,
+    end: EndCondition | None = None,
 ) -> StartResult:
     """Solve the swing-up optimal-control problem from one initial guess.
 
@@ -310,7 +272,9 @@ def solve_from(
     :param softmin_temperature: temperature (rad^2) of the soft-min of the wrapped angle.
     :param upright_tolerance_deg: band of the swing-up time.
     :param ipopt_output: print IPOPT's log to stdout; ``None``: only when this module logs at DEBUG.
-    :returns: the solution as a :class:`StartResult` (also when IPOPT did not converge).
+    :param end: bounds over the last steps (default: none).
+    :returns: the solution as a :class:`StartResult` (also when IPOPT did not converge; a solution
+        that leaves the track or misses ``end`` is not a success).
     """
     pole = pole if pole is not None else CartPole(params)
     steps = params.episode_steps
@@ -326,6 +290,17 @@ def solve_from(
     opti.subject_to(z[:, 1:] == pole.rk4_function.map(steps)(z[:, :-1], u))
     opti.subject_to(opti.bounded(-params.force_limit_n, u, params.force_limit_n))
     opti.subject_to(opti.bounded(-params.max_speed_rad_s, z[3, 1:], params.max_speed_rad_s))
+    track = params.track_half_length_m
+    if track is not None:
+        opti.subject_to(opti.bounded(-(track - TRACK_MARGIN_M), z[0, 1:], track - TRACK_MARGIN_M))
+    if end is not None:
+        first = steps + 1 - min(end.last_steps, steps)
+        for name, limit in sorted(end.limits.items()):
+            row = z[STATE_NAMES.index(name), first:]
+            if name == "theta":
+                opti.subject_to(ca.cos(row) >= math.cos(min(limit, math.pi)))
+            else:
+                opti.subject_to(opti.bounded(-limit, row, limit))
     cost = _soft_theta_sq(z[2, 1:], softmin_temperature) + 0.1 * z[3, 1:] ** 2
     opti.minimize(ca.sum2(cost) / steps)
     opti.set_initial(z, guess.states)
@@ -344,16 +319,20 @@ def solve_from(
     status = str(stats.get("return_status", "unknown"))
     forces = np.clip(np.asarray(u_val, dtype=float).ravel(), -params.force_limit_n, params.force_limit_n)
     states = np.asarray(z_val, dtype=float).reshape(4, steps + 1)
+    feasible = (track is None or float(np.max(np.abs(states[0]))) <= track) and (end is None or end.met(states))
     result = StartResult(
         name=guess.name,
         status=status,
-        success=status in _SUCCESS,
+        success=status in _SUCCESS and feasible,
         iterations=int(stats.get("iter_count", -1)),
         solve_time_s=elapsed,
         episode_reward=float(np.mean(reward(states[2, 1:], states[3, 1:]))),
         replay_reward=pole.episode_reward(forces),
         swing_up_time_s=swing_up_time_s(states[2], params.dt_s, upright_tolerance_deg),
         peak_speed_deg_s=float(np.degrees(np.max(np.abs(states[3])))),
+        max_abs_x_m=float(np.max(np.abs(states[0]))),
+        final_x_m=float(states[0, -1]),
+        final_x_dot_m_s=float(states[1, -1]),
         forces_n=forces,
         states=states,
     )
@@ -378,7 +357,7 @@ def optimal_bound(
     :param guesses: explicit initial guesses.
     :param upright_tolerance_deg: band of the swing-up time.
     :param on_start: called with each start's result as soon as it is solved (progress reports).
-    :param solve_kwargs: passed to :func:`solve_from` (``tol``, ``max_iter``, ...).
+    :param solve_kwargs: passed to :func:`solve_from` (``tol``, ``max_iter``, ``end``, ...).
     :returns: the best solve (highest exact episode reward among converged starts; among all starts
         if none converged, with a warning) and every start's result.
     """
@@ -412,6 +391,10 @@ def optimal_bound(
         theta_rad=np.asarray(wrap_angle(theta)),
         theta_dot_rad_s=best.states[3].copy(),
         replay_theta_rad=replay[:, 2].copy(),
+        x_m=best.states[0].copy(),
+        x_dot_m_s=best.states[1].copy(),
+        replay_max_abs_x_m=float(np.max(np.abs(replay[:, 0]))),
+        end=solve_kwargs.get("end"),
         starts=starts,
         params=params,
         solve_time_s=float(sum(s.solve_time_s for s in starts)),

@@ -26,10 +26,16 @@ from sim.cartpole import CartPole, CartPoleParams, check_force
 from sim.env import render_frame
 from sim.rig import ActionDelay, sensed
 
-__all__ = ["CartPolePlant", "params_from", "render_cartpole", "render_pendulum"]
+__all__ = ["CartPolePlant", "params_from", "render_cartpole", "render_pendulum", "OBSERVATIONS", "FULL_OBSERVATIONS"]
 
 _TYPES = {f.name: f.type for f in dataclasses.fields(CartPoleParams)}
 _OPTIONAL_FLOAT = "float | None"
+
+
+OBSERVATIONS = ("theta", "theta_dot")
+"""What :class:`CartPolePlant` observes, in order: the pole's angle (rad) and speed (rad/s)."""
+FULL_OBSERVATIONS = ("theta", "theta_dot", "x", "x_dot")
+"""What it observes with ``full_state``: also the cart's position (m) and speed (m/s)."""
 
 
 def params_from(**fields: Any) -> CartPoleParams:
@@ -136,15 +142,19 @@ class CartPolePlant:
         return self._observe(state), reward
 
 
-def render_cartpole(obs: np.ndarray, params: CartPoleParams | None = None, **fields: Any) -> np.ndarray:
-    """Draw an observation ``(theta, theta_dot)`` of the cart-pole (the cart at the origin).
+def render_cartpole(obs: np.ndarray, params: CartPoleParams | None = None, *, full_state: bool = False,
+                    **fields: Any) -> np.ndarray:
+    """Draw an observation of the cart-pole: ``(theta, theta_dot)`` with the cart at the origin, or
+    ``(theta, theta_dot, x, x_dot)`` (the plant's ``full_state``) with the cart where it is.
 
     :param obs: the observation.
     :param params: the plant drawn (default: the paper's), or
+    :param full_state: accepted so that a plant's keyword arguments draw it (the length of ``obs`` decides).
     :param fields: :class:`CartPoleParams` fields of the plant drawn.
     """
     drawn = params if params is not None else params_from(**fields)
-    return render_frame(np.array([0.0, 0.0, obs[0], obs[1]]), drawn, 240, 160)
+    x, x_dot = (float(obs[2]), float(obs[3])) if len(obs) >= 4 else (0.0, 0.0)
+    return render_frame(np.array([x, x_dot, obs[0], obs[1]]), drawn, 240, 160)
 
 
 def render_pendulum(obs: np.ndarray, size: int = 160) -> np.ndarray:

@@ -10,10 +10,10 @@ import qreason.bench as bench
 from qreason.errors import InputError
 
 
-def fake_job(algo: str, seed: int, episodes: int) -> dict:
+def fake_job(algo: str, seed: int, episodes: int, domain: str = "cartpole") -> dict:
     """A stand-in for :func:`bench.run_job` that takes no time (module level: worker processes unpickle it)."""
     rewards = [-1.0 - 0.01 * seed - 0.001 * e for e in range(episodes)]
-    return {"algo": algo, "seed": seed, "episodes": episodes, "rewards": rewards,
+    return {"algo": algo, "seed": seed, "episodes": episodes, "domain": domain, "rewards": rewards,
             "balanced": [e == episodes - 1 for e in range(episodes)], "env_steps": 300 * episodes,
             "wall_time_s": 0.01}
 
@@ -171,3 +171,33 @@ def test_bad_sweeps_are_refused(tmp_path):
     for jobs in (0, -1):
         with pytest.raises(InputError, match="--jobs must be >= 1"):
             bench.sweep(["qualitative"], runs=1, episodes=1, out=tmp_path, jobs=jobs)
+
+
+def test_jobs_are_per_domain_and_seed_range():
+    done = [fake_job("qualitative", 100, 3, "cartpole-track"), fake_job("qualitative", 0, 3)]
+    assert bench.missing_jobs(["qualitative"], 2, 3, done, "cartpole-track", 100) == [
+        ("qualitative", 101, 3, "cartpole-track")]
+    assert bench.missing_jobs(["qualitative"], 1, 3, done) == []  # the record without a domain-free mix-up
+    old = {k: v for k, v in fake_job("ddpg", 0, 3).items() if k != "domain"}  # a record from before --domain
+    assert bench.record_domain(old) == "cartpole" and bench.missing_jobs(["ddpg"], 1, 3, [old]) == []
+
+
+def test_a_job_runs_on_its_domain(tmp_path):
+    record = bench.run_job("qualitative", 0, 1, "cartpole-track-short")
+    assert record["domain"] == "cartpole-track-short" and len(record["rewards"]) == 1
+    assert record["env_steps"] == 300  # the guarded experiment stayed on the track
+
+
+def test_one_folder_holds_one_domain(tmp_path, capsys):
+    from qreason.cli import main
+
+    (tmp_path / bench.RESULTS).write_text(json.dumps(fake_job("qualitative", 0, 3)) + "\n")
+    argv = ["bench", "--algos", "qualitative", "--runs", "1", "--episodes", "3", "--out", str(tmp_path),
+            "--no-bound"]
+    assert main([*argv, "--domain", "cartpole-track"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "holds results of the domain 'cartpole'" in err
+    assert main([*argv, "--domain", "no-such-domain"]) == 2
+    assert "unknown domain 'no-such-domain'" in capsys.readouterr().err
+    assert main([*argv, "--seed-start", "-1"]) == 2
+    assert "--seed-start must be >= 0" in capsys.readouterr().err

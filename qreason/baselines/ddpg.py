@@ -47,6 +47,7 @@ __all__ = [
     "build_ddpg",
     "run_policy_episode",
     "train_ddpg",
+    "train_ddpg_task",
 ]
 
 logger = logging.getLogger(__name__)
@@ -358,5 +359,57 @@ def train_ddpg(
         eval_after_episodes=evals["after"],
         eval_rewards=evals["reward"],
         eval_balanced=evals["balanced"],
+        model=model,
+    )
+
+
+def train_ddpg_task(task: Any, episodes: int, seed: int, config: DDPGConfig | None = None) -> DDPGResult:
+    """Train DDPG on any qreason task (:class:`~qreason.baselines.taskenv.TaskEnv`: the task's own
+    plant, reward, termination and success) for ``episodes`` episodes, scored as qreason scores its own.
+
+    The paper's cart-pole keeps :func:`train_ddpg` (the README's figures); this is the same agent
+    on any other domain (``qreason bench --domain``), e.g. the cart-pole on a track, where an
+    episode that leaves the track ends there and its lost steps score the worst step reward.
+
+    :param task: the task (a :class:`~qreason.task.Task`).
+    :param episodes: training episodes (an episode the plant ends early counts as one).
+    :param seed: seed of everything random.
+    :param config: hyper-parameters (default :class:`DDPGConfig()`; ``scale_observations`` is ignored).
+    """
+    if int(episodes) != episodes or episodes < 1:
+        raise InputError(f"episodes must be a whole number >= 1, got {episodes!r}")
+    if int(seed) != seed or seed < 0:
+        raise InputError(f"seed must be a whole number >= 0, got {seed!r}")
+    require_sb3()
+    import torch
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    from qreason.baselines.taskenv import TaskEnv
+
+    config = config if config is not None else DDPGConfig()
+    env = TaskEnv(task, seed=seed)
+    total = int(episodes) * task.episode_steps
+
+    class _Stop(BaseCallback):
+        def _on_step(self) -> bool:
+            return len(env.scores) < episodes  # terminated episodes are short: stop after `episodes`
+
+    previous_threads = torch.get_num_threads()
+    torch.set_num_threads(config.torch_threads)
+    try:
+        model = build_ddpg(env, config, seed, buffer_size=total)
+        start = time.perf_counter()
+        model.learn(total_timesteps=total, callback=_Stop(), progress_bar=False)
+        wall = time.perf_counter() - start
+    finally:
+        torch.set_num_threads(previous_threads)
+    scores = env.scores[:episodes]
+    return DDPGResult(
+        seed=int(seed),
+        config=config,
+        episode_rewards=np.array([s.reward for s in scores]),
+        balanced=np.array([s.success for s in scores], dtype=bool),
+        wall_time_s=wall,
+        env_steps=int(model.num_timesteps),
         model=model,
     )

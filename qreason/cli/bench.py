@@ -11,6 +11,8 @@ from pathlib import Path
 from qreason.cli.options import check_episodes
 from qreason.errors import InputError
 
+DEFAULT_DOMAIN = "cartpole"  # qreason.bench.DEFAULT_DOMAIN, without importing the sweep at start-up
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``bench`` parser."""
@@ -27,7 +29,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--algos", default="qualitative,ddpg",
                    help="comma-separated: qualitative, qualitative-plain, observed-only, ddpg "
                    "(default: qualitative,ddpg)")
+    p.add_argument("--domain", default="cartpole", metavar="NAME|FILE.toml",
+                   help="the domain every job runs on (default: cartpole, the paper's); e.g. cartpole-track. DDPG "
+                   "runs on the domain's own plant, reward, termination and success (qreason.baselines.taskenv)")
     p.add_argument("--runs", type=int, default=20, help="seeds per algorithm (20)")
+    p.add_argument("--seed-start", type=int, default=0, metavar="S",
+                   help="the first seed: seeds S .. S + runs - 1 (0); e.g. 100 for seeds never developed on")
     p.add_argument("--episodes", type=int, default=200, help="episodes per run (200)")
     p.add_argument("--jobs", type=int, default=2, metavar="N",
                    help="parallel jobs, >= 1 (2); never more worker processes than jobs left to run or CPUs "
@@ -42,6 +49,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _bound(args: argparse.Namespace, out: Path) -> float | None:
+    """The bound to draw: --bound, OUT/bound.json when solved for this domain, else solved once (a
+    cart-pole domain: its plant and end condition, as ``qreason bound --domain``; another: none)."""
     if args.no_bound:
         return None
     if args.bound is not None:
@@ -49,18 +58,32 @@ def _bound(args: argparse.Namespace, out: Path) -> float | None:
     cached = out / "bound.json"
     if cached.is_file():
         try:
-            value = float(json.loads(cached.read_text(encoding="utf-8"))["bound"])
-        except (ValueError, KeyError, TypeError, UnicodeDecodeError) as exc:
+            data = json.loads(cached.read_text(encoding="utf-8"))
+            value = float(data["bound"])
+            solved_for = str(data.get("domain", DEFAULT_DOMAIN))
+        except (ValueError, KeyError, TypeError, AttributeError, UnicodeDecodeError) as exc:
             raise InputError(f"{cached} is not a bound file ({type(exc).__name__}: {exc}); delete it to solve the "
                              "bound again, or pass --bound X or --no-bound") from exc
         if not math.isfinite(value):
             raise InputError(f"{cached}: the bound {value} is not finite; delete the file to solve it again")
-        return value
+        if solved_for == args.domain:
+            return value
+    from qreason.cli.bound import domain_plant, parse_params
     from qreason.io import atomic_write_json
-    from sim.bound import optimal_bound
+    from sim.bound import EndCondition, optimal_bound
 
-    result = optimal_bound(n_starts=3)
-    atomic_write_json(cached, result.to_json())
+    try:
+        kwargs, limits, last_s = domain_plant(args.domain)
+    except InputError:
+        if args.domain == DEFAULT_DOMAIN:
+            raise
+        return None  # not the cart-pole simulator: no bound to solve
+    params = parse_params([f"{k}={v}" for k, v in kwargs.items()])
+    end = None
+    if limits and last_s is not None:
+        end = EndCondition(max(1, min(params.episode_steps, int(round(last_s / params.dt_s)))), limits)
+    result = optimal_bound(params, n_starts=3, end=end)
+    atomic_write_json(cached, {**result.to_json(), "domain": args.domain})
     return result.bound
 
 
@@ -68,7 +91,17 @@ def run(args: argparse.Namespace) -> int:
     """Sweep, then report; exit 130 (one line on stderr) on Ctrl-C, keeping the finished results."""
     from tqdm import tqdm
 
-    from qreason.bench import ALGORITHMS, load_results, missing_jobs, repair_results, report, sweep
+    from qreason.bench import (
+        ALGORITHMS,
+        RANDOM_REWARD,
+        load_results,
+        missing_jobs,
+        record_domain,
+        repair_results,
+        report,
+        sweep,
+    )
+    from qreason.domains import get_task
     from qreason.io import ensure_dir
 
     algos = [a.strip() for a in args.algos.split(",") if a.strip()]
@@ -82,12 +115,19 @@ def run(args: argparse.Namespace) -> int:
             raise InputError(f"--{name} must be >= 1, got {getattr(args, name)}")
     check_episodes(args.episodes)
     check_episodes(args.runs, "--runs")
+    if args.seed_start < 0:
+        raise InputError(f"--seed-start must be >= 0, got {args.seed_start}")
+    get_task(args.domain)  # an unknown domain or a bad description: one line now, not in every worker
     out = ensure_dir(args.out)
+    other = sorted({record_domain(r) for r in load_results(out)} - {args.domain})
+    if other:
+        raise InputError(f"{out} holds results of the domain {other[0]!r}; give --domain {other[0]} or another --out")
     results_path = out / "results.jsonl"
     total = len(algos) * args.runs
 
     def kept() -> int:
-        return total - len(missing_jobs(algos, args.runs, args.episodes, load_results(out)))
+        return total - len(missing_jobs(algos, args.runs, args.episodes, load_results(out), args.domain,
+                                        args.seed_start))
 
     bar = None
     try:
@@ -103,11 +143,14 @@ def run(args: argparse.Namespace) -> int:
             bar.set_postfix_str(f"{record['algo']} seed {record['seed']}: late mean {sum(late) / len(late):.3f}")
             bar.update(1)
 
-        results = sweep(algos, args.runs, args.episodes, out, args.jobs, args.backend, args.address, progress)
+        results = sweep(algos, args.runs, args.episodes, out, args.jobs, args.backend, args.address, progress,
+                        domain=args.domain, seed_start=args.seed_start)
         bar.close()
-        results = [r for r in results
-                   if r["algo"] in algos and r["episodes"] == args.episodes and r["seed"] < args.runs]
-        table = report(results, out, bound=_bound(args, out))
+        seeds = range(args.seed_start, args.seed_start + args.runs)
+        results = [r for r in results if r["algo"] in algos and r["episodes"] == args.episodes
+                   and r["seed"] in seeds and record_domain(r) == args.domain]
+        random_reward = RANDOM_REWARD if args.domain == DEFAULT_DOMAIN else None
+        table = report(results, out, bound=_bound(args, out), random_reward=random_reward)
     except KeyboardInterrupt:
         if bar is not None:
             bar.close()

@@ -6,7 +6,7 @@ keyword arguments for the description's plant (:func:`parse_plant` reads ``--pla
 FIELD=VALUE,...``); the core passes them on and knows nothing of what they mean.
 
 >>> sorted(shipped_domains())[:2]
-['cartpole', 'pendulum']
+['cartpole', 'cartpole-track']
 >>> parse_plant("pole_length_m=2.5,episode_steps=200")
 {'pole_length_m': 2.5, 'episode_steps': 200}
 """

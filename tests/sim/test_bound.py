@@ -106,7 +106,7 @@ def test_initial_guesses_shapes_and_start_state():
 
 def _fake_start(name: str, reward: float, success: bool) -> StartResult:
     return StartResult(name, "Solve_Succeeded" if success else "Infeasible_Problem_Detected", success, 1, 0.1,
-                       reward, reward, None, 0.0, np.zeros(300), np.zeros((4, 301)))
+                       reward, reward, None, 0.0, 0.0, 0.0, 0.0, np.zeros(300), np.zeros((4, 301)))
 
 
 def test_best_converged_start_is_kept(monkeypatch):
@@ -153,3 +153,50 @@ def test_cli_bad_args_are_one_line_errors(tmp_path, capsys, args, words):
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and words in err
     assert not (tmp_path / "bound.json").exists()
+
+
+def test_a_track_and_an_end_condition_bound_the_cart(paper_bound):
+    from sim.bound import EndCondition
+
+    params = CartPoleParams(track_half_length_m=1.0)
+    end = EndCondition(100, {"x": 0.5})
+    result = optimal_bound(params, guesses=[cosine_ramp_guess(params, 1.5)], end=end)
+    assert result.starts[0].success
+    assert result.bound < paper_bound.bound  # the free optimum drives the cart 5.9 m away
+    assert result.bound == pytest.approx(-1.4229, abs=2e-3)  # the figure the issue measured
+    assert np.max(np.abs(result.x_m)) <= 1.0 and np.all(np.abs(result.x_m[-100:]) <= 0.5 + 1e-6)
+    assert result.replay_max_abs_x_m <= 1.0 and result.replay_error < 1e-3
+    assert result.to_json()["end_condition"] == {"last_steps": 100, "limits": {"x": 0.5}}
+    assert np.max(np.abs(paper_bound.x_m)) > 2.4
+
+
+def test_end_conditions_are_checked():
+    from sim.bound import EndCondition
+
+    with pytest.raises(ValueError, match="unknown state variable 'y'"):
+        EndCondition(10, {"y": 1.0})
+    with pytest.raises(ValueError, match="positive"):
+        EndCondition(10, {"x": -1.0})
+    with pytest.raises(ValueError, match="last_steps"):
+        EndCondition(0, {"x": 1.0})
+    states = np.zeros((4, 11))
+    states[2, -1] = 2 * math.pi - 0.05  # upright the other way round
+    assert EndCondition(3, {"theta": 0.1}).met(states)
+    states[0, -2] = 0.6
+    assert not EndCondition(3, {"x": 0.5}).met(states) and EndCondition(1, {"x": 0.5}).met(states)
+
+
+def test_bound_takes_the_track_and_end_condition_from_a_domain(capsys):
+    from qreason.cli.bound import domain_plant
+
+    kwargs, limits, last_s = domain_plant("cartpole-track-short")
+    assert kwargs == {"track_half_length_m": 1.0}
+    assert limits == {"theta": pytest.approx(math.radians(10)), "x": 0.5} and last_s == pytest.approx(2.0)
+    assert domain_plant("cartpole") == ({}, {"theta": pytest.approx(math.radians(10))}, pytest.approx(2.0))
+    for argv, message in ((["--domain", "pendulum"], "the bound solves the cart-pole simulator"),
+                          (["--end", "y=1"], "--end expects VAR=TOL"),
+                          (["--end", "x=-1"], "--end x must be a positive number"),
+                          (["--end-s", "nan"], "--end-s must be a positive number")):
+        assert main(["bound", *argv, "--out", "/nonexistent/never"]) == 2
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and message in err

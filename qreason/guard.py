@@ -1,0 +1,204 @@
+"""Fail states kept off: a bounded position is braked before it reaches the end of its range.
+
+A position whose range is bounded (``topology = "bounded"``: finite ``low`` and ``high``, not
+circular) in a task whose terminated episodes are failures has walls at its range ends: the plant
+ends the episode there (the cart-pole's track). :class:`Guard` keeps every such position off its
+walls, in the random experiments and in planned episodes alike: at each control step it takes the
+distance the position needs to stop at the deceleration the control can give, and when that
+distance (plus one control period of travel and a margin of :data:`WALL_MARGIN_BANDS` bands) reaches
+the wall, it overrides the control with the limit that brakes, until the velocity has turned.
+
+Which limit brakes, and how hard, is the position's qualitative model ``v' = Q+(u)`` (or ``Q-``)
+measured as a line: :class:`Response` fits ``v' = a + b u`` by least squares to every step seen so
+far (its sign is the constraint's sign; ``a + b u`` at the braking limit the deceleration), and is
+updated at every step, so the first experiment is guarded from its second step on.
+
+>>> # guard = Guard.of(task, traces); override = guard.check(obs)   # None: leave the control be
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from qreason.records import EpisodeTrace
+from qreason.task import Task
+
+__all__ = ["WALL_MARGIN_BANDS", "Wall", "Response", "Guard", "walls_of"]
+
+#: The guard stops a position this many landmark bands short of its wall.
+WALL_MARGIN_BANDS = 2.0
+#: The stopping distance is taken this much longer than the line's deceleration says (its error).
+STOP_SAFETY = 1.5
+
+
+@dataclass(frozen=True)
+class Wall:
+    """A bounded position whose range ends are fail states.
+
+    :param position: the position variable.
+    :param velocity: its velocity.
+    :param i: the position's column in observations.
+    :param j: the velocity's column.
+    :param low: the lower end.
+    :param high: the upper end.
+    :param margin: how far short of an end the guard stops it.
+    """
+
+    position: str
+    velocity: str
+    i: int
+    j: int
+    low: float
+    high: float
+    margin: float
+
+
+def walls_of(task: Task) -> list[Wall]:
+    """The walls of ``task``: every bounded chain position, when a terminated episode is a failure."""
+    domain = task.domain
+    if task.termination != "failure":
+        return []
+    names = domain.names
+    out = []
+    for x, v in domain.derivatives:
+        if x not in names or v not in names or x in task.measure_wrapped:
+            continue
+        var = domain.variable(x)
+        if var.low is None or var.high is None or not (math.isfinite(var.low) and math.isfinite(var.high)):
+            continue
+        out.append(Wall(x, v, names.index(x), names.index(v), var.low, var.high, WALL_MARGIN_BANDS * var.band))
+    return out
+
+
+@dataclass(frozen=True)
+class Response:
+    """The least-squares line ``v' = a + b u`` of one velocity against one control, as running sums.
+
+    :param n: samples.
+    :param su: sum of ``u``.
+    :param suu: sum of ``u^2``.
+    :param sa: sum of ``v'``.
+    :param sua: sum of ``u v'``.
+    """
+
+    n: float = 0.0
+    su: float = 0.0
+    suu: float = 0.0
+    sa: float = 0.0
+    sua: float = 0.0
+
+    def add(self, u: np.ndarray, acc: np.ndarray) -> Response:
+        """The line with more samples."""
+        u, acc = np.asarray(u, dtype=float).ravel(), np.asarray(acc, dtype=float).ravel()
+        ok = np.isfinite(u) & np.isfinite(acc)
+        u, acc = u[ok], acc[ok]
+        return Response(self.n + len(u), self.su + float(u.sum()), self.suu + float(u @ u),
+                        self.sa + float(acc.sum()), self.sua + float(u @ acc))
+
+    def add_one(self, u: float, acc: float) -> Response:
+        """The line with one more sample (the per-step path: plain floats)."""
+        if not (math.isfinite(u) and math.isfinite(acc)):
+            return self
+        return Response(self.n + 1.0, self.su + u, self.suu + u * u, self.sa + acc, self.sua + u * acc)
+
+    @property
+    def line(self) -> tuple[float, float] | None:
+        """``(a, b)``, or ``None`` while the controls seen do not tell a slope (fewer than 2, all equal)."""
+        det = self.n * self.suu - self.su**2
+        if self.n < 2 or not det > 1e-12 * max(1.0, self.n * self.suu):
+            return None
+        b = (self.n * self.sua - self.su * self.sa) / det
+        return (self.sa - b * self.su) / self.n, b
+
+
+@dataclass
+class Guard:
+    """Keeps every :class:`Wall`'s position off its ends (see the module docstring).
+
+    :param walls: the walls.
+    :param low: the control's lower limit (the guard acts on the first control).
+    :param high: its upper limit.
+    :param dt_s: the control period.
+    :param responses: position -> its :class:`Response` so far.
+    :param braking: position -> the control braking it now (until its velocity turns).
+    :param overrides: control steps overridden since the episode began.
+    """
+
+    walls: list[Wall]
+    low: float
+    high: float
+    dt_s: float
+    responses: dict[str, Response] = field(default_factory=dict)
+    braking: dict[str, float] = field(default_factory=dict)
+    overrides: int = 0
+
+    @classmethod
+    def of(cls, task: Task, traces: Sequence[EpisodeTrace] = ()) -> Guard:
+        """The guard of ``task`` with the lines fitted to ``traces`` (this run's episodes so far)."""
+        control = task.domain.controls[0]
+        guard = cls(walls_of(task), control.low, control.high, task.domain.dt_s)
+        for trace in traces:
+            guard.learn(trace.observations, trace.controls[:, 0])
+        return guard
+
+    @property
+    def active(self) -> bool:
+        """Whether there is a wall to keep off."""
+        return bool(self.walls)
+
+    def learn(self, observations: np.ndarray, controls: np.ndarray) -> None:
+        """Add the steps of a trace (``(T + 1, k)`` observations, ``(T,)`` first controls) to the lines."""
+        if not self.walls or len(observations) < 2:
+            return
+        n = len(observations) - 1
+        for w in self.walls:
+            acc = np.diff(observations[:, w.j]) / self.dt_s
+            self.responses[w.position] = self.responses.get(w.position, Response()).add(controls[:n], acc)
+
+    def step(self, obs: np.ndarray, u: float, nxt: np.ndarray) -> None:
+        """Add one step (``obs`` -> ``nxt`` under control ``u``) to the lines."""
+        for w in self.walls:
+            acc = (float(nxt[w.j]) - float(obs[w.j])) / self.dt_s
+            self.responses[w.position] = self.responses.get(w.position, Response()).add_one(float(u), acc)
+
+    def check(self, obs: np.ndarray) -> float | None:
+        """The control that brakes a position heading into its wall, or ``None`` (leave the control be)."""
+        out: float | None = None
+        for w in self.walls:
+            x, v = float(obs[w.i]), float(obs[w.j])
+            line = self.responses.get(w.position, Response()).line
+            if line is None:
+                continue
+            a, b = line
+            if w.position in self.braking:
+                if v * _toward(x, w) > 0:  # still heading in: keep braking
+                    out = self.braking[w.position] if out is None else out
+                    continue
+                del self.braking[w.position]
+            heading = _toward(x, w)
+            if v * heading <= 0:
+                continue
+            brake = self.low if b * heading > 0 else self.high  # the limit whose v' opposes v
+            decel = -heading * (a + b * brake)
+            room = (w.high - x if heading > 0 else x - w.low) - w.margin
+            travel = abs(v) * self.dt_s
+            stop = STOP_SAFETY * v * v / (2.0 * decel) if decel > 0 else math.inf
+            if room <= stop + travel:
+                self.braking[w.position] = brake
+                out = brake if out is None else out
+        if out is not None:
+            self.overrides += 1
+        return out
+
+    def fresh(self) -> Guard:
+        """This guard at the start of an episode (its lines kept, nothing braking)."""
+        return replace(self, responses=dict(self.responses), braking={}, overrides=0)
+
+
+def _toward(x: float, w: Wall) -> int:
+    """The wall a position heads for by its place: +1 the upper (above the middle), -1 the lower."""
+    return 1 if x >= 0.5 * (w.low + w.high) else -1
