@@ -34,7 +34,6 @@ from qreason.linearhold import LinearHold
 from qreason.model import QualitativeModel
 from qreason.plans import Plan, PlanStep, choose_plan
 from qreason.records import EpisodeTrace, ExecutionSettings, Pair, PlanRecord
-from qreason.samples import wrap
 from qreason.statespace import QualitativeState, StateSpace
 from qreason.targets import creeping_transitions, goal_hold, step_goal
 from qreason.task import Plant, Task, terminated, true_observation
@@ -109,6 +108,8 @@ class PlannedEpisode:
         self.hold_integral = 0.0  # the integral of the held position's error over the hold so far
         self.held_now = False  # whether the last control came from the smooth hold
         self.capture = settings.capture and bool(task.hold_exit)
+        self.hold_band = [(self.names.index(n), domain.goal[n], limit, _period(space, n))
+                          for n, limit in task.hold_exit.items()]  # (column, goal, limit, period or 0)
         self.creeping = creeping_transitions(space) if settings.bar_creeping else set()
         assert settings.stuck_s is not None
         self.stuck_steps = max(1, int(round(settings.stuck_s / domain.dt_s)))
@@ -193,9 +194,13 @@ class PlannedEpisode:
     # -- measuring -----------------------------------------------------------------------------
     def in_hold_band(self, x: np.ndarray) -> bool:
         """Whether the observation lies within the goal's hold band (``task.hold_exit``)."""
-        goal = self.task.domain.goal
-        return all(_distance(self.space, n, float(x[self.names.index(n)]), goal[n]) <= lim
-                   for n, lim in self.task.hold_exit.items())
+        for i, goal, limit, period in self.hold_band:
+            d = float(x[i]) - goal
+            if period:
+                d = (d + 0.5 * period) % period - 0.5 * period
+            if abs(d) > limit:
+                return False
+        return True
 
     def _target(self) -> StepGoal | None:
         """What the executor aims at now: the goal's hold, the plan step's targets, or nothing."""
@@ -367,8 +372,7 @@ def _adjacent(space: StateSpace, a: QualitativeState, b: QualitativeState) -> bo
     return all(x == y or y in qs.neighbours(x) for qs, x, y in zip(space.spaces, a.values, b.values, strict=True))
 
 
-def _distance(space: StateSpace, name: str, x: float, goal: float) -> float:
-    """``|x - goal|``, the short way round for a circular variable."""
+def _period(space: StateSpace, name: str) -> float:
+    """The period of a circular variable (distances go the short way round), else 0."""
     qs = space.space(name)
-    d = x - goal
-    return abs(float(wrap(d, qs.period))) if qs.circular and qs.period else abs(d)
+    return float(qs.period) if qs.circular and qs.period else 0.0

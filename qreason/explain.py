@@ -16,10 +16,13 @@ from typing import TYPE_CHECKING, Any
 from qreason.abstraction import executed_path
 from qreason.domain import Domain
 from qreason.errors import InputError
+from qreason.guard import Guard
 from qreason.learner import Learner
+from qreason.linearhold import LinearHold
 from qreason.phrasing import Phase, legend, phases
 from qreason.planner import Planner
 from qreason.plans import Plan, PlanStep
+from qreason.quantity import display_scale, display_unit
 from qreason.records import ExecutionSettings
 from qreason.statespace import StateSpace
 
@@ -44,6 +47,8 @@ class Explanation:
     :param return_phases: the same for every way back.
     :param legend: how to read the notation.
     :param goal: the goal state's name.
+    :param holding: how the goal is held over several chains and which walls are kept off
+        (:func:`holding_sentences`; empty for a one-chain domain).
     """
 
     model_text: str
@@ -57,6 +62,7 @@ class Explanation:
     return_phases: dict[str, list[Phase]] = field(default_factory=dict)
     legend: list[str] = field(default_factory=list)
     goal: str = ""
+    holding: list[str] = field(default_factory=list)
 
     def to_dict(self) -> dict[str, Any]:
         """The explanation as plain data (``qreason explain --format json``; schema in the README)."""
@@ -75,6 +81,7 @@ class Explanation:
                          "phases": [ph.to_dict() for ph in self.return_phases.get(state, [])]}
                         for state, p in sorted(self.returns.items())],
             "landmarks": list(self.landmarks),
+            "holding": list(self.holding),
             "transferred": list(self.origin),
             "legend": list(self.legend),
         }
@@ -100,6 +107,8 @@ class Explanation:
                 lines.append(f"  [{outcome}{why}] {text}")
         else:
             lines += ["", "No planned episode yet: train for more episodes than the experimentation ones."]
+        if self.holding:
+            lines += ["", "At the goal and at the walls:", *("  " + text for text in self.holding)]
         if self.returns:
             lines += ["", "After an overshoot, the way back to the goal:"]
             for state, plan in sorted(self.returns.items()):
@@ -152,8 +161,35 @@ def explain(learner: Learner, depth: int | None = None) -> Explanation:
             chosen.append((plan.text(), p["outcome"], tuple(p["failed"]) if p["failed"] else None))
     domain = learner.task.domain
     landmarks = [sw.reason(domain.variable(sw.variable).unit) for sw in learner.switches]
-    return _explained(learner.model.to_text(), path, episode, chosen, landmarks, _origin(learner),
-                      learner.space, domain, learner.execution, learner.planner(), depth)
+    explained = _explained(learner.model.to_text(), path, episode, chosen, landmarks, _origin(learner),
+                           learner.space, domain, learner.execution, learner.planner(), depth)
+    explained.holding = holding_sentences(learner.linear_hold, Guard.of(learner.task, learner.traces), domain)
+    return explained
+
+
+def holding_sentences(hold: LinearHold | None, guard: Guard, domain: Domain) -> list[str]:
+    """The goal's regulator and the wall guard in words (gains in display units per unit of each variable)."""
+    out = []
+    if hold is not None:
+        for row, control in zip(hold.gain, domain.controls, strict=True):
+            terms = []
+            for name, k in zip(hold.names, row, strict=True):
+                unit = domain.variable(name).unit
+                scale = display_scale(unit)
+                terms.append(f"{k / scale:.4g} {control.unit} per {display_unit(unit)} of {name}")
+            out.append(f"{control.name} holds every goal variable at once: {control.name} = "
+                       f"{hold.u0[0]:.3g} {control.unit} minus {', '.join(terms)} off the goal, clipped to "
+                       f"[{control.low:g}, {control.high:g}] {control.unit} (the LQR of a linear model fitted on "
+                       f"{hold.samples} samples near the goal)")
+    for wall in guard.walls:
+        unit = domain.variable(wall.position).unit
+        line = guard.responses.get(wall.position)
+        fitted = line.line if line is not None else None
+        how = (f"{wall.velocity}' = {fitted[0]:.3g} + {fitted[1]:.3g} {domain.controls[0].name}, from every step seen"
+               if fitted is not None else "no line fitted yet")
+        out.append(f"{wall.position} is kept within [{wall.low:g}, {wall.high:g}] {unit}: braked at full force when "
+                   f"it would not stop {wall.margin:g} {unit} short of an end ({how})")
+    return out
 
 
 def _explained(model_text: str, path: Plan | None, episode: int | None,
@@ -193,8 +229,10 @@ def explain_controller(controller: Controller) -> Explanation:
         states = controller.preferred
         path = Plan(tuple(PlanStep(a, b, *edges.get((a, b), ("", False)))
                           for a, b in zip(states[:-1], states[1:], strict=True)))
-    return _explained(controller.model.to_text(), path, None, [], [], [], space, domain, controller.execution,
-                      controller.planner, controller.execution.depth)
+    explained = _explained(controller.model.to_text(), path, None, [], [], [], space, domain, controller.execution,
+                           controller.planner, controller.execution.depth)
+    explained.holding = holding_sentences(controller.linear_hold, controller.guard, domain)
+    return explained
 
 
 def _origin(learner: Learner) -> list[str]:

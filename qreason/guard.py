@@ -6,7 +6,7 @@ ends the episode there (the cart-pole's track). :class:`Guard` keeps every such 
 walls, in the random experiments and in planned episodes alike: at each control step it takes the
 distance the position needs to stop at the deceleration the control can give, and when that
 distance (plus one control period of travel and a margin of :data:`WALL_MARGIN_BANDS` bands) reaches
-the wall, it overrides the control with the limit that brakes, until the velocity has turned.
+the wall it moves towards, it overrides the control with the limit that brakes, until the velocity has turned.
 
 Which limit brakes, and how hard, is the position's qualitative model ``v' = Q+(u)`` (or ``Q-``)
 measured as a line: :class:`Response` fits ``v' = a + b u`` by least squares to every step seen so
@@ -124,7 +124,8 @@ class Guard:
     :param high: its upper limit.
     :param dt_s: the control period.
     :param responses: position -> its :class:`Response` so far.
-    :param braking: position -> the control braking it now (until its velocity turns).
+    :param braking: position -> the control braking it now and the way it was heading (until its
+        velocity turns).
     :param overrides: control steps overridden since the episode began.
     """
 
@@ -133,7 +134,7 @@ class Guard:
     high: float
     dt_s: float
     responses: dict[str, Response] = field(default_factory=dict)
-    braking: dict[str, float] = field(default_factory=dict)
+    braking: dict[str, tuple[float, int]] = field(default_factory=dict)
     overrides: int = 0
 
     @classmethod
@@ -166,7 +167,11 @@ class Guard:
             self.responses[w.position] = self.responses.get(w.position, Response()).add_one(float(u), acc)
 
     def check(self, obs: np.ndarray) -> float | None:
-        """The control that brakes a position heading into its wall, or ``None`` (leave the control be)."""
+        """The control that brakes a position heading into a wall, or ``None`` (leave the control be).
+
+        The wall is the one the position moves towards (the sign of its velocity), wherever it is:
+        a cart crossing the middle at speed heads for the far end.
+        """
         out: float | None = None
         for w in self.walls:
             x, v = float(obs[w.i]), float(obs[w.j])
@@ -174,13 +179,14 @@ class Guard:
             if line is None:
                 continue
             a, b = line
+            heading = 1 if v > 0 else -1 if v < 0 else 0
             if w.position in self.braking:
-                if v * _toward(x, w) > 0:  # still heading in: keep braking
-                    out = self.braking[w.position] if out is None else out
+                brake, was = self.braking[w.position]
+                if heading == was:  # still heading in: keep braking until the velocity turns
+                    out = brake if out is None else out
                     continue
                 del self.braking[w.position]
-            heading = _toward(x, w)
-            if v * heading <= 0:
+            if heading == 0:
                 continue
             brake = self.low if b * heading > 0 else self.high  # the limit whose v' opposes v
             decel = -heading * (a + b * brake)
@@ -188,7 +194,7 @@ class Guard:
             travel = abs(v) * self.dt_s
             stop = STOP_SAFETY * v * v / (2.0 * decel) if decel > 0 else math.inf
             if room <= stop + travel:
-                self.braking[w.position] = brake
+                self.braking[w.position] = (brake, heading)
                 out = brake if out is None else out
         if out is not None:
             self.overrides += 1
@@ -197,8 +203,3 @@ class Guard:
     def fresh(self) -> Guard:
         """This guard at the start of an episode (its lines kept, nothing braking)."""
         return replace(self, responses=dict(self.responses), braking={}, overrides=0)
-
-
-def _toward(x: float, w: Wall) -> int:
-    """The wall a position heads for by its place: +1 the upper (above the middle), -1 the lower."""
-    return 1 if x >= 0.5 * (w.low + w.high) else -1

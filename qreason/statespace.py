@@ -29,6 +29,7 @@ import logging
 import math
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, replace
+from functools import cached_property
 
 import numpy as np
 
@@ -66,9 +67,9 @@ class QualitativeState:
 
     values: tuple[QValue, ...]
 
-    @property
+    @cached_property
     def name(self) -> str:
-        """The text form, e.g. ``-180..-90/zero``."""
+        """The text form, e.g. ``-180..-90/zero`` (computed once: it is compared at every control step)."""
         return "/".join(v.label for v in self.values)
 
     def __str__(self) -> str:

@@ -51,6 +51,7 @@ def test_it_brakes_only_a_position_heading_into_its_wall_too_fast_to_stop():
     assert guard.check(_obs(-2.2, -1.0)) is None  # 0.1 m of room, 0.075 m to stop + 0.02 m of travel
     assert guard.check(_obs(-2.2, -1.5)) == 100.0  # 0.17 m to stop: the lower wall, pushed up
     assert guard.overrides == 3
+    assert _guard().check(_obs(-0.5, 6.0)) == -100.0  # left of the middle, racing for the upper wall: 2.8 m to stop
     assert _guard(-0.1).check(_obs(1.6, 3.0)) == 100.0  # a control that acts the other way brakes the other way
 
 

@@ -11,6 +11,7 @@ from scipy.linalg import expm, solve_discrete_are
 
 from qreason.domains import get_task
 from qreason.experiment import chains_of
+from qreason.guard import Guard
 from qreason.linearhold import HOLD_VELOCITY_S, fit_linear_hold, needs_linear_hold
 from qreason.model import Constraint, QualitativeModel, Region
 from qreason.samples import Samples
@@ -133,3 +134,26 @@ def test_the_track_is_learned_end_to_end(seed):
     assert learner.linear_hold is not None and learner.space.planned == ("theta", "theta_dot")
     last = learner.traces[-1].measured
     assert summaries[-1].balanced and np.all(np.abs(last[-100:, 2]) <= 0.5)
+    # the explanation says how the goal is held and which wall is kept off
+    from qreason.explain import explain
+
+    holding = explain(learner).holding
+    assert len(holding) == 2 and "F holds every goal variable at once" in holding[0]
+    assert "x is kept within [-2.4, 2.4] m" in holding[1]
+
+
+def test_an_exported_track_controller_keeps_its_regulator_and_guard(tmp_path):
+    from qreason.controller import Controller
+    from qreason.description import domain_settings
+    from qreason.learner import Learner, LearnerSettings
+
+    task = get_task("cartpole-track")
+    learner = Learner(task, domain_settings(task, LearnerSettings(seed=1)))
+    for _ in range(11):
+        learner.run_episode()
+    path = Controller.from_learner(learner, {"domain": "cartpole-track"}).save(tmp_path / "c.npz")
+    controller = Controller.load(path)
+    assert controller.linear_hold == learner.linear_hold and controller.guard.walls
+    assert controller.guard.responses["x"] == Guard.of(task, learner.traces).responses["x"]
+    result, _ = controller.run_episode()
+    assert result.success and not result.terminated

@@ -64,11 +64,15 @@ def test_both_chains_are_planned_over_their_product():
     assert len(s.states()) == (7 * 3) ** 2
 
 
-GOLDEN = """\
-0/zero/0/zero -[F:dec]-> 0/pos/0/pos -> 0..0.5/pos/0..0.5/pos ~[F:inc]~> 0.5/zero/0.5/zero
-0/zero/0/zero -[F:dec]-> 0/pos/0/pos -> 0..0.5/pos/0..0.5/pos -> 0.5/pos/0..0.5/pos ~[F:inc]~> 0.5/zero/0.5/zero
-0/zero/0/zero -[F:dec]-> 0/pos/0/pos -> 0..0.5/pos/0..0.5/pos -> 0.5/pos/0..0.5/pos -[F:inc]-> 0.5/zero/0..0.5/pos ~[F:inc]~> 0.5/zero/0.5/zero
-0/zero/0/zero -[F:dec]-> 0/pos/0/pos -> 0..0.5/pos/0..0.5/pos -> 0.5/pos/0..0.5/pos -[F:inc]-> 0.5/zero/0..0.5/pos -> 0.5/zero/0.5/pos ~[F:inc]~> 0.5/zero/0.5/zero"""
+GOLDEN = "\n".join([  # one plan a line, shortest first
+    '0/zero/0/zero -[F:dec]-> 0/pos/0/pos -> 0..0.5/pos/0..0.5/pos ~[F:inc]~> 0.5/zero/0.5/zero',
+    '0/zero/0/zero -[F:dec]-> 0/pos/0/pos -> 0..0.5/pos/0..0.5/pos -> 0.5/pos/0..0.5/pos'
+    ' ~[F:inc]~> 0.5/zero/0.5/zero',
+    '0/zero/0/zero -[F:dec]-> 0/pos/0/pos -> 0..0.5/pos/0..0.5/pos -> 0.5/pos/0..0.5/pos'
+    ' -[F:inc]-> 0.5/zero/0..0.5/pos ~[F:inc]~> 0.5/zero/0.5/zero',
+    '0/zero/0/zero -[F:dec]-> 0/pos/0/pos -> 0..0.5/pos/0..0.5/pos -> 0.5/pos/0..0.5/pos'
+    ' -[F:inc]-> 0.5/zero/0..0.5/pos -> 0.5/zero/0.5/pos ~[F:inc]~> 0.5/zero/0.5/zero',
+])
 
 
 def test_golden_plans_over_two_chains():
