@@ -9,7 +9,7 @@ domain's ``[success]``: pole within 10 deg and cart within 0.5 m of the centre o
 never off the track) by episode 10; first success (median / worst); the mean episode reward of the
 late episodes (the second half: 31-60 of 60) and the share of them that succeeded; the median
 largest ``|x|`` over the last 2 s of the late episodes; the median CPU time of a planned episode
-(one process per run); the wall time of a whole run.
+(one process per run, one BLAS thread); the wall time of a whole run.
 """
 
 from __future__ import annotations
@@ -23,7 +23,9 @@ import numpy as np
 
 
 def run_one(domain: str, seed: int, episodes: int) -> dict:
-    """One run from scratch; what the table needs of it."""
+    """One run from scratch, on one BLAS thread (as ``qreason bench`` runs its jobs); what the table needs of it."""
+    from threadpoolctl import threadpool_limits
+
     from qreason.description import domain_settings
     from qreason.domains import get_task
     from qreason.learner import Learner, LearnerSettings
@@ -33,16 +35,17 @@ def run_one(domain: str, seed: int, episodes: int) -> dict:
     start = time.perf_counter()
     rewards, success, ended, cpu, end_x = [], [], [], [], []
     names = task.domain.names
-    for _ in range(episodes):
-        t0 = time.process_time()
-        s = learner.run_episode()
-        if s.kind == "planned":
-            cpu.append(time.process_time() - t0)
-        rewards.append(s.reward)
-        success.append(s.balanced)
-        ended.append(s.terminated and s.kind == "planned")
-        measured = learner.traces[-1].measured
-        end_x.append(float(np.abs(measured[-task.success_steps:, names.index("x")]).max()))
+    with threadpool_limits(limits=1):
+        for _ in range(episodes):
+            t0 = time.process_time()
+            s = learner.run_episode()
+            if s.kind == "planned":
+                cpu.append(time.process_time() - t0)
+            rewards.append(s.reward)
+            success.append(s.balanced)
+            ended.append(s.terminated and s.kind == "planned")
+            measured = learner.traces[-1].measured
+            end_x.append(float(np.abs(measured[-task.success_steps:, names.index("x")]).max()))
     return {"seed": seed, "rewards": rewards, "success": success, "ended": ended, "cpu_s": cpu, "end_x": end_x,
             "experiments": learner.experiment_episodes, "wall_s": time.perf_counter() - start}
 

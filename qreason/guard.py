@@ -99,20 +99,19 @@ class Response:
         return Response(self.n + len(u), self.su + float(u.sum()), self.suu + float(u @ u),
                         self.sa + float(acc.sum()), self.sua + float(u @ acc))
 
-    def add_one(self, u: float, acc: float) -> Response:
-        """The line with one more sample (the per-step path: plain floats)."""
-        if not (math.isfinite(u) and math.isfinite(acc)):
-            return self
-        return Response(self.n + 1.0, self.su + u, self.suu + u * u, self.sa + acc, self.sua + u * acc)
-
     @property
     def line(self) -> tuple[float, float] | None:
         """``(a, b)``, or ``None`` while the controls seen do not tell a slope (fewer than 2, all equal)."""
-        det = self.n * self.suu - self.su**2
-        if self.n < 2 or not det > 1e-12 * max(1.0, self.n * self.suu):
-            return None
-        b = (self.n * self.sua - self.su * self.sa) / det
-        return (self.sa - b * self.su) / self.n, b
+        return _line(self.n, self.su, self.suu, self.sa, self.sua)
+
+
+def _line(n: float, su: float, suu: float, sa: float, sua: float) -> tuple[float, float] | None:
+    """The least-squares line from its sums (see :attr:`Response.line`)."""
+    det = n * suu - su**2
+    if n < 2 or not det > 1e-12 * max(1.0, n * suu):
+        return None
+    b = (n * sua - su * sa) / det
+    return (sa - b * su) / n, b
 
 
 @dataclass
@@ -123,7 +122,8 @@ class Guard:
     :param low: the control's lower limit (the guard acts on the first control).
     :param high: its upper limit.
     :param dt_s: the control period.
-    :param responses: position -> its :class:`Response` so far.
+    :param responses: position -> its :class:`Response` fitted to whole traces (:meth:`learn`); the
+        steps added one at a time (:meth:`step`) go to running sums on top of it (:meth:`line`).
     :param braking: position -> the control braking it now and the way it was heading (until its
         velocity turns).
     :param overrides: control steps overridden since the episode began.
@@ -136,6 +136,9 @@ class Guard:
     responses: dict[str, Response] = field(default_factory=dict)
     braking: dict[str, tuple[float, int]] = field(default_factory=dict)
     overrides: int = 0
+    _sums: dict[str, list[float]] = field(default_factory=dict, init=False, repr=False, compare=False)
+    _lines: dict[str, tuple[float, float] | None] = field(default_factory=dict, init=False, repr=False,
+                                                          compare=False)
 
     @classmethod
     def of(cls, task: Task, traces: Sequence[EpisodeTrace] = ()) -> Guard:
@@ -158,13 +161,43 @@ class Guard:
         n = len(observations) - 1
         for w in self.walls:
             acc = np.diff(observations[:, w.j]) / self.dt_s
-            self.responses[w.position] = self.responses.get(w.position, Response()).add(controls[:n], acc)
+            base = self.responses.get(w.position) or Response()
+            sums = self._sums.pop(w.position, None)  # steps added one at a time: folded in first
+            if sums is not None:
+                base = Response(*sums)
+            self.responses[w.position] = base.add(controls[:n], acc)
+            self._lines.pop(w.position, None)
 
     def step(self, obs: np.ndarray, u: float, nxt: np.ndarray) -> None:
-        """Add one step (``obs`` -> ``nxt`` under control ``u``) to the lines."""
+        """Add one step (``obs`` -> ``nxt`` under control ``u``) to the lines (plain floats: a per-step path)."""
+        u = float(u)
+        if not math.isfinite(u):
+            return
         for w in self.walls:
             acc = (float(nxt[w.j]) - float(obs[w.j])) / self.dt_s
-            self.responses[w.position] = self.responses.get(w.position, Response()).add_one(float(u), acc)
+            if not math.isfinite(acc):
+                continue
+            sums = self._sums.get(w.position)
+            if sums is None:
+                r = self.responses.get(w.position) or Response()
+                sums = self._sums[w.position] = [r.n, r.su, r.suu, r.sa, r.sua]
+            sums[0] += 1.0
+            sums[1] += u
+            sums[2] += u * u
+            sums[3] += acc
+            sums[4] += u * acc
+            self._lines.pop(w.position, None)
+
+    def line(self, position: str) -> tuple[float, float] | None:
+        """The braking line ``(a, b)`` of ``position`` from every step seen (``None``: no slope yet)."""
+        if position not in self._lines:
+            sums = self._sums.get(position)
+            if sums is not None:
+                self._lines[position] = _line(*sums)
+            else:
+                r = self.responses.get(position)
+                self._lines[position] = r.line if r is not None else None
+        return self._lines[position]
 
     def check(self, obs: np.ndarray) -> float | None:
         """The control that brakes a position heading into a wall, or ``None`` (leave the control be).
@@ -175,7 +208,7 @@ class Guard:
         out: float | None = None
         for w in self.walls:
             x, v = float(obs[w.i]), float(obs[w.j])
-            line = self.responses.get(w.position, Response()).line
+            line = self.line(w.position)
             if line is None:
                 continue
             a, b = line
@@ -201,5 +234,6 @@ class Guard:
         return out
 
     def fresh(self) -> Guard:
-        """This guard at the start of an episode (its lines kept, nothing braking)."""
+        """This guard at the start of an episode (its lines kept, steps added one at a time dropped,
+        nothing braking)."""
         return replace(self, responses=dict(self.responses), braking={}, overrides=0)

@@ -356,7 +356,7 @@ class Learner:
         assert self.samples is not None and self.space is not None
         chains, planned = self.chains(), self.space.planned or self.task.domain.names
         periods = {c.position: c.period for c in chains if c.period is not None}
-        self.linear_hold = (fit_linear_hold(self.task, self.samples, chains, planned, periods)
+        self.linear_hold = (fit_linear_hold(self.task, self.samples, chains, planned, periods, self.linear_hold)
                             if needs_linear_hold(self.task.domain.goal, planned, chains) else None)
 
     def _abstract_evidence(self) -> None:

@@ -59,6 +59,7 @@ class LinearHold:
     :param low: the controls' lower limits.
     :param high: their upper limits.
     :param samples: how many samples the model was fitted on.
+    :param inputs: the variables the accelerations were regressed on (the planned chains').
     """
 
     names: tuple[str, ...]
@@ -70,6 +71,7 @@ class LinearHold:
     low: tuple[float, ...]
     high: tuple[float, ...]
     samples: int
+    inputs: tuple[str, ...] = ()
 
     def error(self, obs: np.ndarray) -> list[float]:
         """``s - s*`` of an observation, angles the short way round (plain floats: a per-step path)."""
@@ -100,7 +102,7 @@ def _tolerance(task: Task, name: str, position: str | None) -> float:
 
 
 def fit_linear_hold(task: Task, samples: Samples, chains: Sequence[Chain], planned: Sequence[str],
-                    periods: Mapping[str, float]) -> LinearHold | None:
+                    periods: Mapping[str, float], previous: LinearHold | None = None) -> LinearHold | None:
     """The regulator of the goal, fitted to the samples within the hold band of the goal.
 
     :param task: the task (goal, hold band, tolerances, control limits, ``dt_s``).
@@ -108,9 +110,13 @@ def fit_linear_hold(task: Task, samples: Samples, chains: Sequence[Chain], plann
     :param chains: the derivative chains (with the periods of the circular positions).
     :param planned: the variables the qualitative model conditions on (they enter the accelerations).
     :param periods: position -> period, for the circular ones.
+    :param previous: the regulator fitted before: returned as it is when it was fitted on the same
+        samples near the goal (samples only accumulate, so the same count over the same variables is
+        the same set), which spares the refit in every episode whose new samples lie elsewhere.
     :returns: ``None`` when there are too few samples near the goal, or the model cannot be held.
     """
     from scipy.linalg import LinAlgError, expm, solve_discrete_are
+    from threadpoolctl import threadpool_limits
 
     domain = task.domain
     goal = domain.goal
@@ -134,6 +140,10 @@ def fit_linear_hold(task: Task, samples: Samples, chains: Sequence[Chain], plann
     k = 1 + len(regressors) + len(controls)
     if near.sum() < HOLD_FIT_SAMPLES * k * len(chains):
         return None
+    if (previous is not None and previous.samples == int(near.sum()) and previous.inputs == tuple(regressors)
+            and previous.names == tuple(names)
+            and previous.periods == tuple(float(periods.get(n, 0.0)) for n in names)):
+        return previous
     X = np.column_stack([np.ones(int(near.sum()))] + [err[n][near] for n in regressors]
                         + [samples[c.name][near] for c in controls])
     n_state = len(names)
@@ -151,16 +161,18 @@ def fit_linear_hold(task: Task, samples: Samples, chains: Sequence[Chain], plann
     dt = domain.dt_s
     block = np.zeros((n_state + len(controls),) * 2)
     block[:n_state, :n_state], block[:n_state, n_state:] = A * dt, B * dt
-    zoh = expm(block)
-    Ad, Bd = zoh[:n_state, :n_state], zoh[:n_state, n_state:]
     by_velocity = {c.velocity: c.position for c in chains}
     Q = np.diag([1.0 / _tolerance(task, n, by_velocity.get(n)) ** 2 for n in names])
     R = np.diag([1.0 / max(abs(c.low), abs(c.high)) ** 2 for c in controls])
-    try:
-        P = solve_discrete_are(Ad, Bd, Q, R)
-    except (LinAlgError, ValueError) as exc:
-        log.info("no linear hold: the goal's linear model cannot be regulated (%s)", exc)
-        return None
+    # one BLAS thread: on matrices this small more only spin, and go on spinning through the episode
+    with threadpool_limits(limits=1, user_api="blas"):
+        zoh = expm(block)
+        Ad, Bd = zoh[:n_state, :n_state], zoh[:n_state, n_state:]
+        try:
+            P = solve_discrete_are(Ad, Bd, Q, R)
+        except (LinAlgError, ValueError) as exc:
+            log.info("no linear hold: the goal's linear model cannot be regulated (%s)", exc)
+            return None
     K = np.linalg.solve(R + Bd.T @ P @ Bd, Bd.T @ P @ Ad)
     if not np.all(np.abs(np.linalg.eigvals(Ad - Bd @ K)) < 1.0):
         return None
@@ -172,7 +184,7 @@ def fit_linear_hold(task: Task, samples: Samples, chains: Sequence[Chain], plann
         gain=tuple(tuple(float(v) for v in row) for row in K),
         u0=tuple(float(v) for v in u0),
         low=tuple(float(c.low) for c in controls), high=tuple(float(c.high) for c in controls),
-        samples=int(near.sum()),
+        samples=int(near.sum()), inputs=tuple(regressors),
     )
 
 

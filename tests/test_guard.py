@@ -75,4 +75,9 @@ def test_guarded_experiments_stay_on_the_track_and_unguarded_ones_leave_it():
         bare, _ = random_episode(task, plant, np.random.default_rng(seed))
         left += bare.terminated
     assert kept == 4 and left >= 3
-    assert guard.overrides > 0 and guard.responses["x"].line[1] == pytest.approx(1 / 11, rel=0.15)
+    line = guard.line("x")
+    assert guard.overrides > 0 and line is not None and line[1] == pytest.approx(1 / 11, rel=0.15)
+    assert "x" not in guard.responses  # the steps went to the running sums, one at a time
+    online = Guard.of(task)
+    trace, _ = random_episode(task, plant, np.random.default_rng(9), guard=online)
+    np.testing.assert_allclose(online.line("x"), Guard.of(task, [trace]).line("x"), rtol=1e-9)  # as from the trace

@@ -157,3 +157,19 @@ def test_an_exported_track_controller_keeps_its_regulator_and_guard(tmp_path):
     assert controller.guard.responses["x"] == Guard.of(task, learner.traces).responses["x"]
     result, _ = controller.run_episode()
     assert result.success and not result.terminated
+
+
+def test_the_regulator_is_refitted_only_when_the_samples_near_the_goal_change():
+    task = get_task("cartpole-track")
+    chains = chains_of(task, {"theta": TWO_PI})
+    planned, periods = ("theta", "theta_dot"), {"theta": TWO_PI}
+    samples = _samples_near_upright(CartPoleParams(), 600, 0)
+    first = fit_linear_hold(task, samples, chains, planned, periods)
+    assert first is not None and first.inputs == ("theta", "theta_dot")
+    far = Samples({n: np.concatenate([samples[n], samples[n][:50] + (3.0 if n == "theta" else 0.0)])
+                   for n in samples.names})  # 50 more samples, all far from the goal
+    assert fit_linear_hold(task, far, chains, planned, periods, previous=first) is first
+    more = _samples_near_upright(CartPoleParams(), 650, 0)
+    again = fit_linear_hold(task, more, chains, planned, periods, previous=first)
+    assert again is not first and again.samples > first.samples
+    assert fit_linear_hold(task, samples, chains, task.domain.names, periods, previous=first) is not first
