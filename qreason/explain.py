@@ -171,14 +171,14 @@ def holding_sentences(hold: LinearHold | None, guard: Guard, domain: Domain) -> 
     """The goal's regulator and the wall guard in words (gains in display units per unit of each variable)."""
     out = []
     if hold is not None:
-        for row, control in zip(hold.gain, domain.controls, strict=True):
+        for row, u0, control in zip(hold.gain, hold.u0, domain.controls, strict=True):
             terms = []
             for name, k in zip(hold.names, row, strict=True):
                 unit = domain.variable(name).unit
                 scale = display_scale(unit)
                 terms.append(f"{k / scale:.4g} {control.unit} per {display_unit(unit)} of {name}")
             out.append(f"{control.name} holds every goal variable at once: {control.name} = "
-                       f"{hold.u0[0]:.3g} {control.unit} minus {', '.join(terms)} off the goal, clipped to "
+                       f"{u0:.3g} {control.unit} minus {', '.join(terms)} off the goal, clipped to "
                        f"[{control.low:g}, {control.high:g}] {control.unit} (the LQR of a linear model fitted on "
                        f"{hold.samples} samples near the goal)")
     for wall in guard.walls:

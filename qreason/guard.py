@@ -10,8 +10,9 @@ the wall it moves towards, it overrides the control with the limit that brakes, 
 
 Which limit brakes, and how hard, is the position's qualitative model ``v' = Q+(u)`` (or ``Q-``)
 measured as a line: :class:`Response` fits ``v' = a + b u`` by least squares to every step seen so
-far (its sign is the constraint's sign; ``a + b u`` at the braking limit the deceleration), and is
-updated at every step, so the first experiment is guarded from its second step on.
+far (its sign is the constraint's sign; ``a + b u`` at the braking limit the deceleration; through
+the origin while only one force has been seen), and is updated at every step, so the first
+experiment is guarded from its second step on.
 
 >>> # guard = Guard.of(task, traces); override = guard.check(obs)   # None: leave the control be
 """
@@ -33,6 +34,8 @@ __all__ = ["WALL_MARGIN_BANDS", "Wall", "Response", "Guard", "walls_of"]
 WALL_MARGIN_BANDS = 2.0
 #: The stopping distance is taken this much longer than the line's deceleration says (its error).
 STOP_SAFETY = 1.5
+#: The line has a slope of its own once the forces seen spread this share of the control's range.
+MIN_SPREAD = 0.1
 
 
 @dataclass(frozen=True)
@@ -101,17 +104,24 @@ class Response:
 
     @property
     def line(self) -> tuple[float, float] | None:
-        """``(a, b)``, or ``None`` while the controls seen do not tell a slope (fewer than 2, all equal)."""
+        """``(a, b)``; while every control seen was the same ``u0 != 0`` (the first held force of the
+        first experiment), the line through the origin ``b = mean(v') / u0``; ``None`` before any
+        step, or when every control seen was 0."""
         return _line(self.n, self.su, self.suu, self.sa, self.sua)
 
 
-def _line(n: float, su: float, suu: float, sa: float, sua: float) -> tuple[float, float] | None:
-    """The least-squares line from its sums (see :attr:`Response.line`)."""
+def _line(n: float, su: float, suu: float, sa: float, sua: float,
+          min_spread: float = 0.0) -> tuple[float, float] | None:
+    """The least-squares line from its sums (see :attr:`Response.line`); through the origin while
+    the controls seen spread less than ``min_spread`` (their standard deviation): a slope between
+    two nearly equal forces is whatever else moved the velocity meanwhile."""
     det = n * suu - su**2
-    if n < 2 or not det > 1e-12 * max(1.0, n * suu):
-        return None
-    b = (n * sua - su * sa) / det
-    return (sa - b * su) / n, b
+    if n >= 2 and det > 1e-12 * max(1.0, n * suu) and math.sqrt(det) / n >= min_spread:
+        b = (n * sua - su * sa) / det
+        return (sa - b * su) / n, b
+    if n >= 1 and suu > 0:  # one force (or nearly) so far: the line through the origin (the sign is known)
+        return 0.0, sua / suu
+    return None
 
 
 @dataclass
@@ -192,11 +202,11 @@ class Guard:
         """The braking line ``(a, b)`` of ``position`` from every step seen (``None``: no slope yet)."""
         if position not in self._lines:
             sums = self._sums.get(position)
-            if sums is not None:
-                self._lines[position] = _line(*sums)
-            else:
-                r = self.responses.get(position)
-                self._lines[position] = r.line if r is not None else None
+            if sums is None:
+                r = self.responses.get(position) or Response()
+                sums = [r.n, r.su, r.suu, r.sa, r.sua]
+            n, su, suu, sa, sua = sums
+            self._lines[position] = _line(n, su, suu, sa, sua, min_spread=MIN_SPREAD * (self.high - self.low))
         return self._lines[position]
 
     def check(self, obs: np.ndarray) -> float | None:

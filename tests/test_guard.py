@@ -27,8 +27,8 @@ def test_the_response_line_is_least_squares():
     acc = 0.3 + 0.095 * u + rng.normal(0, 0.2, 500)
     a, b = Response().add(u[:250], acc[:250]).add(u[250:], acc[250:]).line
     assert a == pytest.approx(0.3, abs=0.05) and b == pytest.approx(0.095, abs=0.002)
-    assert Response().add(np.array([5.0]), np.array([1.0])).line is None  # one sample tells no slope
-    assert Response().add(np.full(9, 5.0), np.ones(9)).line is None  # nor does one control value
+    assert Response().add(np.array([5.0]), np.array([1.0])).line == (0.0, 0.2)  # one force: through the origin
+    assert Response().add(np.zeros(9), np.ones(9)).line is None  # no force seen: no slope
 
 
 def _guard(b: float = 0.1) -> Guard:
@@ -60,24 +60,33 @@ def test_without_a_line_it_does_nothing():
     assert guard.check(_obs(2.3, 5.0)) is None
 
 
-def test_guarded_experiments_stay_on_the_track_and_unguarded_ones_leave_it():
+def test_guarded_first_experiments_stay_on_the_track_and_unguarded_ones_leave_it():
     task = get_task("cartpole-track-short")
     plant = task.make_plant()
-    guard = Guard.of(task)
-    left = kept = 0
-    for seed in range(4):
+    left = 0
+    for seed in range(12):  # each a run's very first experiment: a guard that has seen nothing
+        guard = Guard.of(task)
         trace, segments = random_episode(task, plant, np.random.default_rng(seed), guard=guard)
-        kept += not trace.terminated
-        assert np.abs(trace.observations[:, 2]).max() <= 1.0
+        assert not trace.terminated and np.abs(trace.observations[:, 2]).max() <= 1.0
         assert len(segments) == len(trace.controls) and np.all(np.diff(segments) >= 0)
         changed = np.flatnonzero(np.diff(trace.controls[:, 0]) != 0) + 1
         assert np.array_equal(np.flatnonzero(np.diff(segments)) + 1, changed)  # one segment per held value
         bare, _ = random_episode(task, plant, np.random.default_rng(seed))
         left += bare.terminated
-    assert kept == 4 and left >= 3
-    line = guard.line("x")
-    assert guard.overrides > 0 and line is not None and line[1] == pytest.approx(1 / 11, rel=0.15)
-    assert "x" not in guard.responses  # the steps went to the running sums, one at a time
+        line = guard.line("x")
+        assert line is not None and line[1] == pytest.approx(1 / 11, rel=0.2)
+        assert "x" not in guard.responses  # the steps went to the running sums, one at a time
+    assert left >= 9
     online = Guard.of(task)
     trace, _ = random_episode(task, plant, np.random.default_rng(9), guard=online)
     np.testing.assert_allclose(online.line("x"), Guard.of(task, [trace]).line("x"), rtol=1e-9)  # as from the trace
+
+
+def test_two_nearly_equal_forces_tell_no_slope():
+    guard = Guard.of(get_task("cartpole-track"))
+    u = np.array([80.0] * 20 + [77.0] * 20)
+    acc = np.where(u == 80.0, 7.0, 8.0)  # the pole's pull, not the force, made the difference
+    guard.responses["x"] = Response().add(u, acc)
+    assert guard.responses["x"].line[1] < 0  # least squares: a slope of the wrong sign
+    a, b = guard.line("x")
+    assert a == 0.0 and b == pytest.approx(acc @ u / (u @ u))  # through the origin: the right sign

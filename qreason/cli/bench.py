@@ -60,7 +60,7 @@ def _bound(args: argparse.Namespace, out: Path) -> float | None:
         try:
             data = json.loads(cached.read_text(encoding="utf-8"))
             value = float(data["bound"])
-            solved_for = str(data.get("domain", DEFAULT_DOMAIN))
+            solved_for = data.get("domain", DEFAULT_DOMAIN)  # None: solved for a changed plant
         except (ValueError, KeyError, TypeError, AttributeError, UnicodeDecodeError) as exc:
             raise InputError(f"{cached} is not a bound file ({type(exc).__name__}: {exc}); delete it to solve the "
                              "bound again, or pass --bound X or --no-bound") from exc

@@ -156,6 +156,8 @@ def run(args: argparse.Namespace) -> int:
                 raise InputError(f"--end expects VAR=TOL with VAR one of {', '.join(STATE_NAMES)}, got {item!r}")
             limits[name] = _number(text, f"--end {name}")
     if args.end_s is not None:
+        if not (args.end or args.domain):
+            raise InputError("--end-s needs an end condition: give --end VAR=TOL or --domain NAME")
         last_s = _number(args.end_s, "--end-s")
     params = parse_params([f"{k}={v}" for k, v in base.items()] + list(args.params))
     end = None
@@ -196,10 +198,13 @@ def run(args: argparse.Namespace) -> int:
     passed = result.replay_error <= REPLAY_TOLERANCE and on_track
     print(f"replay check: simulator {result.replay_reward:.6f} vs solver {result.bound:.6f} "
           f"(difference {result.replay_error:.1e}, tolerance {REPLAY_TOLERANCE:g}): {'ok' if passed else 'FAILED'}")
-    json_path = atomic_write_json(Path(out) / "bound.json", result.to_json())
-    reference = Reference("optimal-control bound", result.bound, params.dt_s,
-                          {"theta": result.theta_rad, "theta_dot": result.theta_dot_rad_s, "x": result.x_m,
-                           "x_dot": result.x_dot_m_s}, {"F": result.forces_n})
+    # the domain it was solved for (qreason bench reuses a bound.json only for its own domain)
+    solved_for = args.domain or ("cartpole" if not (args.params or args.end) else None)
+    json_path = atomic_write_json(Path(out) / "bound.json", {**result.to_json(), "domain": solved_for})
+    variables = {"theta": result.theta_rad, "theta_dot": result.theta_dot_rad_s}
+    if params.track_half_length_m is not None or {"x", "x_dot"} & set(limits):  # the cart matters here
+        variables |= {"x": result.x_m, "x_dot": result.x_dot_m_s}
+    reference = Reference("optimal-control bound", result.bound, params.dt_s, variables, {"F": result.forces_n})
     atomic_write_json(Path(out) / "reference.json", reference.to_json())  # for [reference] file / --reference
     png_path = plot_bound(result, Path(out) / "bound.png")
     print(f"wrote {json_path}, {Path(out) / 'reference.json'} (the trajectory for figures) and {png_path}")

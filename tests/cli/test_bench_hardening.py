@@ -121,3 +121,23 @@ def test_ctrl_c_keeps_finished_results_exits_130_and_resumes(tmp_path, target):
     assert sorted(json.loads(x)["seed"] for x in lines) == list(range(runs))  # only the missing ones ran
     row = (out / "table.md").read_text().splitlines()[2].split(" | ")
     assert row[:2] == ["| qualitative", str(runs)]
+
+
+def test_a_bound_file_is_reused_only_for_the_domain_it_was_solved_for(tmp_path, monkeypatch, capsys):
+    import argparse
+
+    from qreason.cli.bench import _bound
+
+    (tmp_path / "bound.json").write_text(json.dumps({"bound": -1.5, "domain": "cartpole-track"}))
+    args = argparse.Namespace(no_bound=False, bound=None, domain="cartpole-track")
+    assert _bound(args, tmp_path) == -1.5
+    solved = []
+    monkeypatch.setattr("sim.bound.optimal_bound", lambda params, **kw: solved.append((params, kw)) or
+                        argparse.Namespace(bound=-1.396, to_json=lambda: {"bound": -1.396}))
+    args.domain = "cartpole"
+    assert _bound(args, tmp_path) == -1.396 and solved and solved[0][1]["end"] is not None  # re-solved
+    assert json.loads((tmp_path / "bound.json").read_text())["domain"] == "cartpole"
+    (tmp_path / "bound.json").write_text(json.dumps({"bound": -2.0, "domain": None}))  # a changed plant's
+    assert _bound(args, tmp_path) == -1.396 and len(solved) == 2
+    (tmp_path / "bound.json").write_text(json.dumps({"bound": -1.4}))  # from before domains: the cart-pole's
+    assert _bound(args, tmp_path) == -1.4 and len(solved) == 2

@@ -196,7 +196,8 @@ def test_bound_takes_the_track_and_end_condition_from_a_domain(capsys):
     for argv, message in ((["--domain", "pendulum"], "the bound solves the cart-pole simulator"),
                           (["--end", "y=1"], "--end expects VAR=TOL"),
                           (["--end", "x=-1"], "--end x must be a positive number"),
-                          (["--end-s", "nan"], "--end-s must be a positive number")):
+                          (["--end", "x=1", "--end-s", "nan"], "--end-s must be a positive number"),
+                          (["--end-s", "2"], "--end-s needs an end condition")):
         assert main(["bound", *argv, "--out", "/nonexistent/never"]) == 2
         err = capsys.readouterr().err.strip()
         assert len(err.splitlines()) == 1 and message in err
