@@ -308,11 +308,29 @@ def _local_sweep(todo: list[Job], workers: int,
             proc.terminate()
         for proc in procs:
             proc.join(timeout=1.0)
+        _forget_manager(pool)
         for future in unseen:
             if future.done() and not future.cancelled() and future.exception() is None:
                 finished(future.result())  # it came back while we stopped: keep it
         raise
     pool.shutdown(wait=True)
+
+
+def _forget_manager(pool: ProcessPoolExecutor) -> None:
+    """Let the pool's manager thread finish and take it off ``concurrent.futures``' exit handler.
+
+    With its workers terminated, the manager thread closes its wake-up pipe; Python 3.11's exit
+    handler then writes to the closed pipe and prints a traceback after the one-line message
+    (``Exception ignored ... Bad file descriptor``; 3.12 checks for it). No public way before 3.14.
+    """
+    import concurrent.futures.process as cfp
+
+    manager = getattr(pool, "_executor_manager_thread", None)
+    if manager is None:
+        return
+    manager.join(timeout=2.0)
+    if not manager.is_alive():
+        getattr(cfp, "_threads_wakeups", {}).pop(manager, None)
 
 
 def sweep(
