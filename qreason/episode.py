@@ -34,6 +34,7 @@ from qreason.linearhold import LinearHold
 from qreason.model import QualitativeModel
 from qreason.plans import Plan, PlanStep, choose_plan
 from qreason.records import EpisodeTrace, ExecutionSettings, Pair, PlanRecord
+from qreason.samples import wrap_float
 from qreason.statespace import QualitativeState, StateSpace
 from qreason.targets import creeping_transitions, goal_hold, step_goal
 from qreason.task import Plant, Task, terminated, true_observation
@@ -197,7 +198,7 @@ class PlannedEpisode:
         for i, goal, limit, period in self.hold_band:
             d = float(x[i]) - goal
             if period:
-                d = (d + 0.5 * period) % period - 0.5 * period
+                d = wrap_float(d, period)
             if abs(d) > limit:
                 return False
         return True

@@ -65,15 +65,16 @@ def random_episode(task: Task, plant: Plant, rng: np.random.Generator, previous:
     rewards = np.empty(steps)
     ended = None
     guarded = False
+    active = guard if guard is not None and guard.active else None
     for t in range(steps):
-        if guard is not None and guard.active:
-            brake = guard.check(obs[-1])
+        if active is not None:
+            brake = active.check(obs[-1])
             if brake is not None:
                 controls[t, 0], guarded = brake, True
         nxt, rewards[t] = plant.step(controls[t])
         obs.append(np.asarray(nxt, dtype=float))
-        if guard is not None and guard.active:
-            guard.step(obs[-2], float(controls[t, 0]), obs[-1])
+        if active is not None:
+            active.step(obs[-2], float(controls[t, 0]), obs[-1])
         if truths is not None:
             truths.append(true_observation(plant))
         if terminated(plant):  # nothing after the plant's end is a sample of it

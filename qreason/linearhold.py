@@ -32,7 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from qreason.executor import Chain
-from qreason.samples import Samples, wrap
+from qreason.samples import Samples, wrap, wrap_float
 from qreason.task import Task
 
 __all__ = ["LinearHold", "fit_linear_hold", "needs_linear_hold", "HOLD_FIT_SAMPLES"]
@@ -79,7 +79,7 @@ class LinearHold:
         for column, goal, period in zip(self.columns, self.goal, self.periods, strict=True):
             d = float(obs[column]) - goal
             if period:
-                d = (d + 0.5 * period) % period - 0.5 * period
+                d = wrap_float(d, period)
             out.append(d)
         return out
 

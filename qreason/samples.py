@@ -41,6 +41,7 @@ from qreason.io import atomic_path, atomic_save_npz
 
 __all__ = [
     "Samples",
+    "wrap_float",
     "random_schedule",
     "samples_from_positions",
     "below_speed_limit",
@@ -61,6 +62,12 @@ def wrap(values: np.ndarray | float, period: float) -> np.ndarray:
     """
     half = 0.5 * period
     return half - np.mod(half - np.asarray(values, dtype=float), period)
+
+
+def wrap_float(value: float, period: float) -> float:
+    """:func:`wrap` of one float, in plain Python (the per-control-step path, without numpy's overhead)."""
+    half = 0.5 * period
+    return half - (half - value) % period
 
 
 @dataclass(frozen=True)
