@@ -100,12 +100,11 @@ def domain_plant(name_or_path: str) -> tuple[dict[str, Any], dict[str, float], f
     :raises InputError: not a cart-pole description, or a tolerance on a variable the simulator lacks.
     """
     from qreason.domainfile import load_description
-    from qreason.domains import shipped_path
+    from qreason.domains import description_path
     from sim.plant import FULL_OBSERVATIONS, OBSERVATIONS
 
     text = str(name_or_path)
-    path = Path(text) if text.endswith(".toml") or "/" in text else shipped_path(text)
-    desc = load_description(path)
+    desc = load_description(description_path(text)[0])
     where = f"--domain {text}"
     if desc.plant.get("factory") != "sim.plant:CartPolePlant":
         raise InputError(f"{where}: the bound solves the cart-pole simulator; this description's plant is "

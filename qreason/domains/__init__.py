@@ -22,7 +22,7 @@ from typing import Any
 from qreason.domainfile import DescribedTask, load_description
 from qreason.errors import InputError
 
-__all__ = ["shipped_domains", "shipped_path", "parse_plant", "get_task"]
+__all__ = ["shipped_domains", "shipped_path", "description_path", "parse_plant", "get_task"]
 
 _KEY = re.compile(r"^[A-Za-z_]\w*$")
 _INTEGER = re.compile(r"^[+-]?\d+$")
@@ -78,7 +78,16 @@ def get_task(name_or_path: str | Path, plant: Mapping[str, Any] | None = None, t
     :raises InputError: an unknown name (the message lists the shipped ones), a bad file, or a
         plant that refuses the arguments.
     """
+    path, shipped = description_path(name_or_path)
+    return load_description(path, trust or shipped).task(plant or None)
+
+
+def description_path(name_or_path: str | Path) -> tuple[Path, bool]:
+    """The description file a ``--domain`` value names, and whether it is a shipped one.
+
+    :param name_or_path: a shipped domain's name, or a path (ends in ``.toml`` or holds a separator).
+    :raises InputError: an unknown name (the message lists the shipped ones).
+    """
     text = str(name_or_path)
     shipped = not (text.endswith(".toml") or "/" in text or "\\" in text)
-    path = shipped_path(text) if shipped else Path(text)
-    return load_description(path, trust or shipped).task(plant or None)
+    return (shipped_path(text) if shipped else Path(text)), shipped
