@@ -108,17 +108,20 @@ def abstract_trace(
             "%d steps jump across a range that is not circular: the trace breaks there", int(broken.sum())
         )
     start = _indices(space, x0)
-    sub = _indices(space, _interpolate(space, x0, x1, delta, dt_s, substeps))
-    seqs = [np.concatenate([start[i : i + 1], sub[i]]) for i in range(n)]
-    todo = np.flatnonzero(_skips(space, np.concatenate([start[:, None, :], sub], axis=1)) & ~broken)
+    first = np.concatenate([start[:, None, :], _indices(space, _interpolate(space, x0, x1, delta, dt_s, substeps))],
+                           axis=1)  # (n, substeps + 1, k): every step's sub-states at the first resolution
+    finer: dict[int, np.ndarray] = {}  # the steps that needed more sub-steps: their sub-states
+    todo = np.flatnonzero(_skips(space, first) & ~broken)
     m = substeps
     while len(todo) and m < max_substeps:
         m = min(m * 4, max_substeps)
-        finer = _indices(space, _interpolate(space, x0[todo], x1[todo], delta[todo], dt_s, m))
-        full = np.concatenate([start[todo, None, :], finer], axis=1)
-        for row, seq in zip(todo, full, strict=True):
-            seqs[row] = seq
+        sub = _indices(space, _interpolate(space, x0[todo], x1[todo], delta[todo], dt_s, m))
+        full = np.concatenate([start[todo, None, :], sub], axis=1)
+        finer.update(zip(todo.tolist(), full, strict=True))
         todo = todo[_skips(space, full)]
+    moved = (first[:, 1:] != first[:, :-1]).any(axis=2).any(axis=1)  # a step whose state changes
+    moved[list(finer)] = True
+    moved &= ~broken
     labels = [[v.label for v in qs.values()] for qs in space.spaces]
     names: dict[tuple[int, ...], str] = {}
 
@@ -128,10 +131,10 @@ def abstract_trace(
         return names[idx]
 
     out: list[tuple[str, str, Action]] = []
-    for i in range(n):
-        if broken[i]:
-            continue
-        seq = seqs[i]
+    for i in np.flatnonzero(moved).tolist():
+        seq = finer.get(i)
+        if seq is None:
+            seq = first[i]
         changes = np.flatnonzero((seq[1:] != seq[:-1]).any(axis=1))
         if not len(changes):
             continue
@@ -139,8 +142,8 @@ def abstract_trace(
         if controls is not None:
             dirs = zip(control_vars, controls[i], strict=True)
             action = Action(tuple((c.name, c.direction(float(u))) for c, u in dirs))
-        for c in changes:
-            out.append((name(tuple(seq[c])), name(tuple(seq[c + 1])), action))
+        for c in changes.tolist():
+            out.append((name(tuple(seq[c].tolist())), name(tuple(seq[c + 1].tolist())), action))
     return out
 
 

@@ -33,7 +33,7 @@ from qreason.executor import Chain, Executor
 from qreason.experiment import episode_samples, random_episode, without_hold
 from qreason.guard import Guard
 from qreason.knowledge import StartingKnowledge
-from qreason.linearhold import LinearHold, fit_linear_hold, needs_linear_hold
+from qreason.linearhold import LinearHold, blas_libraries, fit_linear_hold, needs_linear_hold
 from qreason.memory import PlanMemory
 from qreason.model import QualitativeModel, model_changes
 from qreason.planner import CachedPlans, Planner
@@ -75,6 +75,7 @@ class Learner:
         self.fields: dict[str, AccelerationField] = {}
         self.top_speeds: dict[str, float] = {}
         self.linear_hold: LinearHold | None = None  # the goal's regulator when it holds an unplanned chain
+        self._blas: Any = None  # threadpoolctl's view of the BLAS libraries, for the regulator's fits
         self.summaries: list[EpisodeSummary] = []
         self.memory = PlanMemory(self.settings.discover_landmarks, self.settings.switch_tolerance,
                                  self.settings.switch_margin)
@@ -128,7 +129,7 @@ class Learner:
         return learner
 
     # -- checkpoints ---------------------------------------------------------------------------
-    _TRANSIENT = ("task", "_planner", "_planner_key", "_plant", "_cache", "_cached_pairs", "time_limit")
+    _TRANSIENT = ("task", "_planner", "_planner_key", "_plant", "_cache", "_cached_pairs", "time_limit", "_blas")
 
     def state(self) -> dict[str, Any]:
         """Everything needed to continue the run (the random generator's state included).
@@ -356,8 +357,10 @@ class Learner:
         assert self.samples is not None and self.space is not None
         chains, planned = self.chains(), self.space.planned or self.task.domain.names
         periods = {c.position: c.period for c in chains if c.period is not None}
-        self.linear_hold = (fit_linear_hold(self.task, self.samples, chains, planned, periods, self.linear_hold)
-                            if needs_linear_hold(self.task.domain.goal, planned, chains) else None)
+        needed = needs_linear_hold(self.task.domain.goal, planned, chains)
+        self._blas = self._blas or (blas_libraries() if needed else None)  # found once (reading /proc: ms)
+        self.linear_hold = (fit_linear_hold(self.task, self.samples, chains, planned, periods, self.linear_hold,
+                                            blas=self._blas) if needed else None)
 
     def _abstract_evidence(self) -> None:
         """Abstract the episodes not yet abstracted (a source run's first) into observed transitions."""

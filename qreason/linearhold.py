@@ -28,12 +28,16 @@ from __future__ import annotations
 import logging
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from qreason.executor import Chain
 from qreason.samples import Samples, wrap, wrap_float
 from qreason.task import Task
+
+if TYPE_CHECKING:
+    from threadpoolctl import ThreadpoolController
 
 __all__ = ["LinearHold", "fit_linear_hold", "needs_linear_hold", "HOLD_FIT_SAMPLES"]
 
@@ -101,8 +105,16 @@ def _tolerance(task: Task, name: str, position: str | None) -> float:
     return 10.0 * max(task.domain.variable(name).band, 1e-9)
 
 
+def blas_libraries() -> ThreadpoolController:
+    """threadpoolctl's controller of the process's BLAS libraries (for :func:`fit_linear_hold`'s ``blas``)."""
+    from threadpoolctl import ThreadpoolController
+
+    return ThreadpoolController()
+
+
 def fit_linear_hold(task: Task, samples: Samples, chains: Sequence[Chain], planned: Sequence[str],
-                    periods: Mapping[str, float], previous: LinearHold | None = None) -> LinearHold | None:
+                    periods: Mapping[str, float], previous: LinearHold | None = None,
+                    blas: ThreadpoolController | None = None) -> LinearHold | None:
     """The regulator of the goal, fitted to the samples within the hold band of the goal.
 
     :param task: the task (goal, hold band, tolerances, control limits, ``dt_s``).
@@ -113,11 +125,12 @@ def fit_linear_hold(task: Task, samples: Samples, chains: Sequence[Chain], plann
     :param previous: the regulator fitted before: returned as it is when it was fitted on the same
         samples near the goal (samples only accumulate, so the same count over the same variables is
         the same set), which spares the refit in every episode whose new samples lie elsewhere.
+    :param blas: the process's BLAS libraries (``threadpoolctl.ThreadpoolController``), found once by
+        the caller (finding them reads the process's memory map: milliseconds, every call); ``None``:
+        found here.
     :returns: ``None`` when there are too few samples near the goal, or the model cannot be held.
     """
     from scipy.linalg import LinAlgError, expm, solve_discrete_are
-    from threadpoolctl import threadpool_limits
-
     domain = task.domain
     goal = domain.goal
     controls = list(domain.controls)
@@ -165,7 +178,7 @@ def fit_linear_hold(task: Task, samples: Samples, chains: Sequence[Chain], plann
     Q = np.diag([1.0 / _tolerance(task, n, by_velocity.get(n)) ** 2 for n in names])
     R = np.diag([1.0 / max(abs(c.low), abs(c.high)) ** 2 for c in controls])
     # one BLAS thread: on matrices this small more only spin, and go on spinning through the episode
-    with threadpool_limits(limits=1, user_api="blas"):
+    with (blas or blas_libraries()).limit(limits=1, user_api="blas"):
         zoh = expm(block)
         Ad, Bd = zoh[:n_state, :n_state], zoh[:n_state, n_state:]
         try:

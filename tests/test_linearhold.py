@@ -140,6 +140,11 @@ def test_the_track_is_learned_end_to_end(seed):
     holding = explain(learner).holding
     assert len(holding) == 2 and "F holds every goal variable at once" in holding[0]
     assert "x is kept within [-2.4, 2.4] m" in holding[1]
+    # the state goes through a checkpoint (nothing of the process in it) and continues identically
+    from qreason.checkpoint import through_file
+
+    resumed = Learner.from_state(task, through_file(learner.state()))
+    assert resumed.run_episode().reward == learner.run_episode().reward
 
 
 def test_an_exported_track_controller_keeps_its_regulator_and_guard(tmp_path):
