@@ -12,14 +12,17 @@ Variants:
 * ``qreason-uniform``: the plain loop with the plan chosen uniformly among all plans up to depth 12;
 * ``observed-only``: observed transitions only (nothing deduced: not the paper's method), a
   uniform choice among all plans up to depth 12, no landmark discovery, exactly 3 experimentation
-  episodes, each a fresh random schedule
+  episodes, each a fresh random schedule, no exploration when stuck
   (``--transitions observed --plan-choice uniform --no-landmarks --max-experimentation 3
-  --no-alternate``);
+  --no-alternate --explore-after 0``);
+* ``qreason-noexplore``: the default without exploration when the plans keep failing the same way
+  (``--explore-after 0``);
 * ``qreason-noise20``: the default with 20 N Gaussian force noise and a 0.05 switching margin
   (``--plant force_noise_n=20 --switch-margin 0.05``); ``qreason-plain-noise20`` without landmarks;
 * the imperfections of a real rig (issue 15), each alone and all at once: ``qreason-sensor``
   (1 deg and 0.05 rad/s Gaussian sensor noise), ``qreason-delay1`` and ``qreason-delay2`` (the
-  force acts one or two steps late), ``qreason-cart20`` (a 20 kg cart), ``qreason-offset``
+  force acts one or two steps late, and the learner is told: ``--delay-steps``; ``-untold``: not),
+  ``qreason-cart20`` (a 20 kg cart), ``qreason-offset``
   (starts up to 0.3 rad off hanging down), ``qreason-noise40`` (40 N force noise, margin 0.05),
   ``qreason-rig`` (sensor noise, one step of delay and 20 N force noise).
 
@@ -50,7 +53,9 @@ VARIANTS = {
     "qreason-plain": {"transitions": "hypotheses", "plan_choice": "shortest", "landmarks": False},
     "qreason-uniform": {"transitions": "hypotheses", "plan_choice": "uniform", "landmarks": False},
     "observed-only": {"transitions": "observed", "plan_choice": "uniform", "landmarks": False,
-                      "max_experimentation": 3, "alternate": False},
+                      "max_experimentation": 3, "alternate": False, "explore_after": 0},
+    "qreason-noexplore": {"transitions": "hypotheses", "plan_choice": "shortest", "landmarks": True,
+                          "explore_after": 0},
     "qreason-noise20": {"transitions": "hypotheses", "plan_choice": "shortest", "landmarks": True,
                         "plant": {"force_noise_n": 20.0}, "margin": 0.05},
     "qreason-plain-noise20": {"transitions": "hypotheses", "plan_choice": "shortest", "landmarks": False,
@@ -58,9 +63,13 @@ VARIANTS = {
     "qreason-sensor": {"transitions": "hypotheses", "plan_choice": "shortest", "landmarks": True,
                        "plant": {"observation_noise_rad": 0.017453292519943295, "observation_noise_rad_s": 0.05}},
     "qreason-delay1": {"transitions": "hypotheses", "plan_choice": "shortest", "landmarks": True,
-                       "plant": {"action_delay_steps": 1}},
+                       "plant": {"action_delay_steps": 1}, "delay_steps": 1},
+    "qreason-delay1-untold": {"transitions": "hypotheses", "plan_choice": "shortest", "landmarks": True,
+                              "plant": {"action_delay_steps": 1}},
     "qreason-delay2": {"transitions": "hypotheses", "plan_choice": "shortest", "landmarks": True,
-                       "plant": {"action_delay_steps": 2}},
+                       "plant": {"action_delay_steps": 2}, "delay_steps": 2},
+    "qreason-delay2-untold": {"transitions": "hypotheses", "plan_choice": "shortest", "landmarks": True,
+                              "plant": {"action_delay_steps": 2}},
     "qreason-cart20": {"transitions": "hypotheses", "plan_choice": "shortest", "landmarks": True,
                        "plant": {"cart_mass_kg": 20.0}},
     "qreason-offset": {"transitions": "hypotheses", "plan_choice": "shortest", "landmarks": True,
@@ -69,7 +78,7 @@ VARIANTS = {
                         "plant": {"force_noise_n": 40.0}, "margin": 0.05},
     "qreason-rig": {"transitions": "hypotheses", "plan_choice": "shortest", "landmarks": True,
                     "plant": {"observation_noise_rad": 0.017453292519943295, "observation_noise_rad_s": 0.05,
-                              "action_delay_steps": 1, "force_noise_n": 20.0}, "margin": 0.05},
+                              "action_delay_steps": 1, "force_noise_n": 20.0}, "margin": 0.05, "delay_steps": 1},
 }
 
 
@@ -81,9 +90,11 @@ def one_run(variant: str, seed: int, episodes: int) -> dict:
     cfg = VARIANTS[variant]
     settings = LearnerSettings(seed=seed, transitions=cfg["transitions"], discover_landmarks=cfg["landmarks"],
                                switch_margin=cfg.get("margin", 0.0), max_experimentation=cfg.get("max_experimentation"),
-                               alternate_experiments=cfg.get("alternate", True))
+                               alternate_experiments=cfg.get("alternate", True),
+                               explore_after=cfg.get("explore_after", 2))
     settings = replace(settings, execution=replace(settings.execution, plan_choice=cfg["plan_choice"],
-                                                   hold=cfg.get("hold", "smooth")))
+                                                   hold=cfg.get("hold", "smooth"),
+                                                   delay_steps=cfg.get("delay_steps", 0)))
     plant = cfg.get("plant")
     learner = Learner(get_task("cartpole", plant), settings)
     start = time.process_time()

@@ -12,19 +12,25 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Mapping, Sequence
 
+import numpy as np
+
 from qreason.acceleration import AccelerationField
 from qreason.executor import Chain, ControlTranslation, Executor
 from qreason.experiment import chains_of
 from qreason.model import QualitativeModel
 from qreason.planner import Planner
 from qreason.records import ExecutionSettings, LearnerSettings
+from qreason.samples import Samples
 from qreason.situation import situation_facts
 from qreason.statespace import StateSpace
 from qreason.task import Task
 from qreason.timelimit import TimeLimit
 from qreason.transitions import TransitionTable
 
-__all__ = ["chains", "make_executor", "make_planner"]
+__all__ = ["chains", "hold_supported", "make_executor", "make_planner"]
+
+#: Samples per bin the smooth hold waits for around the goal (the acceleration field's own minimum).
+HOLD_SUPPORT_SAMPLES = 20
 
 
 def chains(task: Task, circular: Iterable[str]) -> list[Chain]:
@@ -62,3 +68,38 @@ def make_planner(settings: LearnerSettings, space: StateSpace, model: Qualitativ
                       time_limit=time_limit or TimeLimit())
     planner.add_facts(situation_facts(space, model, observed))
     return planner
+
+
+def hold_supported(task: Task, samples: Samples | None, fields: Mapping[str, AccelerationField],
+                   planned: Sequence[Chain]) -> bool:
+    """Whether a run's own samples know the goal's neighbourhood well enough for a smooth hold.
+
+    The smooth hold asks the acceleration field for small controls at the goal; its samples are
+    left out of the field (closed-loop data). So it waits until this plant's samples within a
+    bin and a half of every goal position number three bins' worth and span at least half the
+    control's range: until then (the first planned episodes from scratch, the first one after a
+    transfer, whose field is the source's) the goal is held at full scale, and those samples
+    are what the field learns the goal's neighbourhood from.
+
+    :param samples: the run's induction samples (``None``: none yet).
+    :param fields: position -> acceleration field.
+    :param planned: the chains plans are made over.
+    """
+    if samples is None or not len(samples):
+        return False
+    domain = task.domain
+    control = domain.controls[0]
+    for chain in planned:
+        goal, field_ = domain.goal.get(chain.position), fields.get(chain.position)
+        if goal is None:
+            continue
+        if field_ is None:
+            return False
+        d = samples[chain.position] - goal
+        if chain.period is not None:
+            d = (d + chain.period / 2) % chain.period - chain.period / 2
+        near = np.abs(d) <= 1.5 * field_.bin_width
+        u = samples[control.name][near]
+        if near.sum() < 3 * HOLD_SUPPORT_SAMPLES or np.ptp(u) < 0.5 * (control.high - control.low):
+            return False
+    return True

@@ -66,7 +66,8 @@ def _qualitative(seed: int, episodes: int, variant: str, domain: str = DEFAULT_D
         settings = replace(settings, discover_landmarks=False)
     elif variant == "observed-only":
         settings = replace(settings, discover_landmarks=False, transitions="observed", max_experimentation=3,
-                           alternate_experiments=False, execution=replace(settings.execution, plan_choice="uniform"))
+                           alternate_experiments=False, explore_after=0,
+                           execution=replace(settings.execution, plan_choice="uniform"))
     from qreason.description import domain_settings
 
     task = get_task(domain)

@@ -27,6 +27,7 @@ from typing import Protocol
 import numpy as np
 
 from qreason.abstraction import abstract_trace
+from qreason.delay import DelayPredictor
 from qreason.errors import NoPlanError
 from qreason.executor import Executor, StepGoal
 from qreason.guard import Guard
@@ -83,13 +84,17 @@ class PlannedEpisode:
         where it brakes, its control replaces the executor's.
     :param linear_hold: the regulator that holds a goal over several chains (:mod:`qreason.linearhold`);
         without one, the goal of the planned variables is held as for one chain.
+    :param explore_at: a plan step the learner's plans keep failing at (:mod:`qreason.exploration`):
+        when it fails in this episode, random controls at their limits from there on, held for
+        random times (the first on the other side of the neutral value from the one in force),
+        until the goal is reached or the episode ends.
     """
 
     def __init__(self, task: Task, space: StateSpace, model: QualitativeModel, planner: PlanSource,
                  executor: Executor, settings: ExecutionSettings, rng: np.random.Generator,
                  choose: Chooser | None = None, plant: Plant | None = None,
                  preferred: Sequence[str] | None = None, guard: Guard | None = None,
-                 linear_hold: LinearHold | None = None) -> None:
+                 linear_hold: LinearHold | None = None, explore_at: Pair | None = None) -> None:
         self.task, self.space, self.model, self.planner = task, space, model, planner
         settings = settings.resolved(task.domain.dt_s)
         self.executor, self.settings, self.rng = executor, settings, rng
@@ -122,6 +127,9 @@ class PlannedEpisode:
         self.entered = 0  # the control step at which plan.states[idx] was entered
         self.holding = False
         self.random_left = 0  # control steps of a random action left (no plan at all)
+        self.explore_at = explore_at
+        self.predictor: DelayPredictor | None = None  # the controls in flight (set by start() when delayed)
+        self.exploring = False  # random controls from where the plans fail, until the goal
         self.barred: set[Pair] = set()
         self.t, self.obs, self.u = 0, np.empty(0), np.empty(0)  # set by start()
         self.here: QualitativeState | None = None
@@ -164,6 +172,36 @@ class PlannedEpisode:
         self.trace.failures.append(pair)
         self.barred.add(pair)
 
+    def _after_failure(self, current: str, t: int) -> None:
+        """Re-plan from ``current`` at step ``t``; or, at the step the learner asked to explore, explore from here."""
+        if (self.explore_at is not None and self.trace.explored_at is None
+                and self.trace.failures[-1] == self.explore_at):
+            log.info("exploring from step %d, where %s -> %s keeps failing", t, *self.explore_at)
+            self.trace.explored_at, self.exploring = t, True
+            self.plan, self.record, self.random_left = None, None, 0
+            self._random_control(opposite=True)
+            return
+        self.new_plan(current, t)
+
+    def _random_control(self, opposite: bool = False) -> None:
+        """A random control held for a random time (``task.experiment_hold_s``).
+
+        With no plan at all, uniform over each control's range; while exploring, each control at
+        one of its limits (the qualitative actions the executor applies, at full scale: what a plan
+        can reproduce), chosen at random, or (``opposite``) the limit on the other side of the
+        neutral value from the control in force (what the failed plan did not do).
+        """
+        task, controls = self.task, self.task.domain.controls
+        lo_s, hi_s = task.experiment_hold_s
+        self.random_left = max(1, int(round(self.rng.uniform(lo_s, hi_s) / task.domain.dt_s)))
+        if not self.exploring:
+            self.u = np.array([self.rng.uniform(c.low, c.high) for c in controls])
+        elif opposite:
+            self.u = np.array([c.low if u > c.neutral else c.high if u < c.neutral else self.rng.choice([c.low, c.high])
+                               for c, u in zip(controls, self.u.tolist(), strict=True)])
+        else:
+            self.u = np.array([self.rng.choice([c.low, c.high]) for c in controls])
+
     def _reached_goal(self, reached: int) -> None:
         assert self.record is not None
         self.record.outcome, self.record.reached = "goal", reached
@@ -190,7 +228,7 @@ class PlannedEpisode:
             self._reached_goal(len(plan.states) - 1)
         else:
             self._fail("failed", state, nxt)
-            self.new_plan(state, t + 1)
+            self._after_failure(state, t + 1)
 
     # -- measuring -----------------------------------------------------------------------------
     def in_hold_band(self, x: np.ndarray) -> bool:
@@ -229,6 +267,10 @@ class PlannedEpisode:
         """Begin at the first observation ``obs`` (the plant just reset): locate it and plan."""
         self.t, self.obs = 0, np.asarray(obs, dtype=float)
         self.u = np.array([c.neutral for c in self.task.domain.controls], dtype=float)
+        if self.settings.delay_steps > 0:
+            self.predictor = DelayPredictor(self.settings.delay_steps, self.task.domain.dt_s, self.names,
+                                            getattr(self.executor, "chains", []), getattr(self.executor, "fields", {}),
+                                            self.u)
         self.here = self.space.locate(self.obs)
         self.current = self.here.name
         try:
@@ -247,19 +289,24 @@ class PlannedEpisode:
         if self.holding and not self.in_hold_band(obs):
             self.holding = False
             self.new_plan(self.current, t)
+        if self.holding:
+            self.exploring = False
         if not self.holding and self.plan is None and self.random_left <= 0:
-            self.new_plan(self.current, t)
-            if self.plan is None and not self.holding:  # no plan at all: a random action, then re-plan
-                lo_s, hi_s = task.experiment_hold_s
-                self.random_left = max(1, int(round(self.rng.uniform(lo_s, hi_s) / task.domain.dt_s)))
-                self.u = np.array([self.rng.uniform(c.low, c.high) for c in controls])
+            if self.exploring:
+                self._random_control()
+            else:
+                self.new_plan(self.current, t)
+                if self.plan is None and not self.holding:  # no plan at all: a random action, then re-plan
+                    self._random_control()
         goal = self._target()
-        values = dict(zip(self.names, obs.tolist(), strict=True))
+        # the goal's hold is a feedback loop: it acts on the state its control first acts in
+        ahead = self.predictor.predict(obs) if self.predictor is not None and self.holding else obs
+        values = dict(zip(self.names, ahead.tolist(), strict=True))
         held = None
         if not self.holding:
             self.hold_integral = 0.0
         elif self.linear_hold is not None:  # a goal over several chains: the regulator
-            u = self.linear_hold.control(obs)
+            u = self.linear_hold.control(ahead)
             held = {c.name: float(v) for c, v in zip(controls, u, strict=True)}
         elif self.hold_time_s is not None:  # the goal reached: held smoothly where it can be
             held = self.executor.hold(values, self.hold, self.hold_time_s, self.hold_integral)
@@ -272,6 +319,7 @@ class PlannedEpisode:
             self.u = np.array([held[c.name] for c in controls])
         elif goal is not None:
             names = [c.name for c in controls]
+            values = dict(zip(self.names, obs.tolist(), strict=True))
             decision = self.executor.decide(values, goal, _constraint_signs(self.model, values),
                                             dict(zip(names, self.u.tolist(), strict=True)))
             self.u = np.array([decision.controls[name] for name in names])
@@ -282,6 +330,8 @@ class PlannedEpisode:
             if brake is not None:
                 self.u = self.u.copy()
                 self.u[0], self.held_now = brake, False
+        if self.predictor is not None:
+            self.predictor.sent(self.u)
         return self.u
 
     def observe(self, nxt: np.ndarray) -> None:
@@ -297,7 +347,7 @@ class PlannedEpisode:
             self.current, self.here = there.name, there
         if self.plan is not None and t + 1 - self.entered > self.stuck_steps:
             self._fail("stuck", self.current, nxt)
-            self.new_plan(self.current, t + 1)
+            self._after_failure(self.current, t + 1)
         self.obs, self.t = nxt, t + 1
 
     def run(self) -> EpisodeTrace:

@@ -18,6 +18,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
+from qreason.delay import applied_controls
 from qreason.errors import InputError
 from qreason.executor import Chain
 from qreason.guard import Guard
@@ -107,7 +108,8 @@ def chains_of(task: Task, periods: Mapping[str, float] | None = None) -> list[Ch
 
 
 def episode_samples(task: Task, trace: EpisodeTrace, episode: int, chains: Sequence[Chain],
-                    drop_switch_samples: bool = False, segments: np.ndarray | None = None) -> Samples:
+                    drop_switch_samples: bool = False, segments: np.ndarray | None = None,
+                    delay_steps: int = 0) -> Samples:
     """Induction samples of one episode: per chain, control, position, velocity, acceleration.
 
     Every chain's columns come from the same steps: a sample is dropped when any chain's speed
@@ -120,8 +122,11 @@ def episode_samples(task: Task, trace: EpisodeTrace, episode: int, chains: Seque
     :param drop_switch_samples: leave out every sample whose acceleration straddles a control
         switch (its averaged control is not the one that produced it).
     :param segments: the segment id of every step (a ``segment`` column; ``None``: none).
+    :param delay_steps: the plant applies each control this many steps after it is commanded: each
+        acceleration is paired with the control applied (:func:`~qreason.delay.applied_controls`).
     """
     domain = task.domain
+    controls = applied_controls(trace.controls, delay_steps, np.array([c.neutral for c in domain.controls]))
     names = domain.names
     if len(trace.observations) < 3:  # an episode ended after one step: no acceleration to difference
         empty = [c.name for c in domain.controls]
@@ -134,13 +139,13 @@ def episode_samples(task: Task, trace: EpisodeTrace, episode: int, chains: Seque
         positions = trace.observations[:, names.index(chain.position)]
         keep &= below_speed_limit(positions, domain.dt_s, chain.period, task.speed_limits.get(chain.velocity))
         for j, control in enumerate(domain.controls):
-            part = samples_from_positions(positions, trace.controls[:, j], domain.dt_s, chain.period,
+            part = samples_from_positions(positions, controls[:, j], domain.dt_s, chain.period,
                                           segments=segments, action_name=control.name, position_name=chain.position,
                                           velocity_name=chain.velocity, acceleration_name=chain.acceleration)
             columns.update(part.columns)
     if drop_switch_samples:
         k = columns["step"].astype(int)
-        keep &= np.all(trace.controls[k - 1] == trace.controls[k], axis=1)
+        keep &= np.all(controls[k - 1] == controls[k], axis=1)
     columns = {n: c[keep] for n, c in columns.items()}
     columns["episode"] = np.full(len(next(iter(columns.values()))), float(episode))
     return Samples(columns)

@@ -26,11 +26,13 @@ import numpy as np
 
 from qreason.abstraction import abstract_trace
 from qreason.acceleration import AccelerationField
-from qreason.assembly import chains, make_executor, make_planner
+from qreason.assembly import chains, hold_supported, make_executor, make_planner
+from qreason.delay import applied_controls
 from qreason.episode import PlannedEpisode
 from qreason.errors import InputError
 from qreason.executor import Chain, Executor
 from qreason.experiment import episode_samples, random_episode, without_hold
+from qreason.exploration import repeated_failure
 from qreason.guard import Guard
 from qreason.knowledge import StartingKnowledge
 from qreason.linearhold import LinearHold, blas_libraries, fit_linear_hold, needs_linear_hold
@@ -50,10 +52,6 @@ from qreason.transitions import TransitionTable
 __all__ = ["LearnerSettings", "EpisodeSummary", "Learner"]
 
 log = logging.getLogger(__name__)
-
-#: Samples per bin the smooth hold waits for around the goal (the acceleration field's own minimum).
-HOLD_SUPPORT_SAMPLES = 20
-
 
 class Learner:
     """The qualitative learner of one task (see the module docstring).
@@ -199,10 +197,12 @@ class Learner:
             execution = self.settings.execution
             if execution.hold == "smooth" and not self._hold_supported():
                 execution = replace(execution, hold="bang-bang")  # the full-scale hold teaches the field first
+            explore_at = None if used_preferred else repeated_failure(  # trapped: explore where the plans fail
+                self.traces, [s.balanced for s in self.summaries], self.settings.explore_after)
             trace = PlannedEpisode(
                 self.task, self.space, self.model, self._plans_source(), self.executor(),
                 execution, self.rng, plant=self.plant, preferred=preferred, guard=Guard.of(self.task, self.traces),
-                linear_hold=self.linear_hold,
+                linear_hold=self.linear_hold, explore_at=explore_at,
             ).run()
         self._feedback(trace)
         if trace.kind == "planned":
@@ -223,6 +223,7 @@ class Learner:
             terminated=trace.terminated,
             steps=len(trace.rewards),
             gym_return=getattr(self.plant, "episode_return", None),  # a gymnasium plant's own return
+            explored_at=trace.explored_at,
         )
         self.summaries.append(summary)
         return summary
@@ -236,33 +237,8 @@ class Learner:
             self.memory.preferred = None
 
     def _hold_supported(self) -> bool:
-        """Whether this run's own samples know the goal's neighbourhood well enough for a smooth hold.
-
-        The smooth hold asks the acceleration field for small controls at the goal; its samples are
-        left out of the field (closed-loop data). So it waits until this plant's samples within a
-        bin and a half of every goal position number three bins' worth and span at least half the
-        control's range: until then (the first planned episodes from scratch, the first one after a
-        transfer, whose field is the source's) the goal is held at full scale, and those samples
-        are what the field learns the goal's neighbourhood from.
-        """
-        if self.samples is None or not len(self.samples):
-            return False
-        domain = self.task.domain
-        control = domain.controls[0]
-        for chain in self.chains(planned_only=True):
-            goal, field_ = domain.goal.get(chain.position), self.fields.get(chain.position)
-            if goal is None:
-                continue
-            if field_ is None:
-                return False
-            d = self.samples[chain.position] - goal
-            if chain.period is not None:
-                d = (d + chain.period / 2) % chain.period - chain.period / 2
-            near = np.abs(d) <= 1.5 * field_.bin_width
-            u = self.samples[control.name][near]
-            if near.sum() < 3 * HOLD_SUPPORT_SAMPLES or np.ptp(u) < 0.5 * (control.high - control.low):
-                return False
-        return True
+        """Whether the samples know the goal enough for the smooth hold (:func:`~qreason.assembly.hold_supported`)."""
+        return hold_supported(self.task, self.samples, self.fields, self.chains(planned_only=True))
 
     def _needs_more_experiments(self) -> bool:
         """Whether the model just induced from the experiments has a boundary the samples do not support."""
@@ -295,8 +271,9 @@ class Learner:
 
     def _samples_of(self, traces: list[EpisodeTrace], first: int) -> Samples:
         chains = self.chains()
-        parts = [without_hold(episode_samples(self.task, tr, first + e, chains, self.settings.drop_switch_samples),
-                               tr) for e, tr in enumerate(traces)]
+        delay = self.settings.execution.delay_steps  # accelerations paired with the control applied
+        parts = [without_hold(episode_samples(self.task, tr, first + e, chains, self.settings.drop_switch_samples,
+                                              delay_steps=delay), tr) for e, tr in enumerate(traces)]
         return Samples({n: np.concatenate([p[n] for p in parts]) for n in parts[0].names})
 
     def refine(self) -> None:
@@ -371,7 +348,9 @@ class Learner:
         for k in range(self._abstracted, len(evidence)):
             trace = evidence[k]
             dt_s = self.prior_dt_s if k < len(self.prior_traces) else domain.dt_s
-            self.transitions.add_steps(abstract_trace(self.space, trace.observations, dt_s, trace.controls, controls))
+            applied = applied_controls(trace.controls, self.settings.execution.delay_steps if k >= len(
+                self.prior_traces) else 0, np.array([c.neutral for c in controls]))  # the action in force: applied
+            self.transitions.add_steps(abstract_trace(self.space, trace.observations, dt_s, applied, controls))
         self._abstracted = len(evidence)
 
     def _space_for(self, model: QualitativeModel) -> StateSpace:

@@ -61,6 +61,9 @@ class ExecutionSettings:
         control lies beyond the limits, the qualitative action at full scale: no full-scale
         chattering at the goal) or ``bang-bang`` (the qualitative action at full scale throughout,
         as the rest of the plan).
+    :param delay_steps: the plant applies each control this many control periods after it is
+        commanded (an actuator's lag, :mod:`qreason.delay`): induction pairs accelerations with the
+        control applied, the executor decides on the state the control will first act in (0: none).
     """
 
     depth: int = DEPTH
@@ -73,6 +76,7 @@ class ExecutionSettings:
     bar_creeping: bool = False
     capture: bool = True
     hold: str = "smooth"
+    delay_steps: int = 0
 
     def __post_init__(self) -> None:
         if self.hold not in HOLDS:
@@ -83,6 +87,8 @@ class ExecutionSettings:
             raise InputError(f"plan choice must be shortest or uniform, got {self.plan_choice!r}")
         if self.depth < 1:
             raise InputError(f"depth must be >= 1, got {self.depth}")
+        if isinstance(self.delay_steps, bool) or not isinstance(self.delay_steps, int) or self.delay_steps < 0:
+            raise InputError(f"delay_steps must be a whole number of control periods >= 0, got {self.delay_steps!r}")
         for name in ("stuck_s", "max_time_s"):
             value = getattr(self, name)
             if value is not None and not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
@@ -127,6 +133,9 @@ class LearnerSettings:
         that is more.
     :param support_gap: the widest such gap still counted as support (units of the conditional
         variable; radians for angles).
+    :param explore_after: a planned episode explores from where the plans fail (random controls,
+        :mod:`qreason.exploration`) once this many planned episodes in a row have failed to
+        succeed, each first failing at the same step (0: never).
     :param alternate_experiments: an experimentation episode whose random schedule would start
         pushing the same way as the previous one's is mirrored about the neutral control (as
         likely, and it starts the other way). Random schedules drawn independently start the
@@ -151,6 +160,7 @@ class LearnerSettings:
     max_experimentation: int | None = None
     support_gap: float = math.radians(20.0)
     alternate_experiments: bool = True
+    explore_after: int = 2
 
     @property
     def experiment_limit(self) -> int:
@@ -162,6 +172,8 @@ class LearnerSettings:
             raise InputError(f"transitions must be one of {TRANSITION_MODES}, got {self.transitions!r}")
         if self.experimentation < 1:
             raise InputError("at least one experimentation episode is needed to induce a model")
+        if self.explore_after < 0:
+            raise InputError(f"explore_after must be >= 0 (0: never explore), got {self.explore_after}")
         if self.max_experimentation is not None and self.max_experimentation < self.experimentation:
             raise InputError(f"max_experimentation ({self.max_experimentation}) must be at least experimentation "
                              f"({self.experimentation})")
@@ -209,6 +221,8 @@ class EpisodeTrace:
         Performance is measured on them; the learner never sees them.
     :param held: ``(T,)`` whether each step's control came from the smooth hold of the goal
         (``None``: no step did); the acceleration field leaves those samples out.
+    :param explored_at: the control step from which a planned episode explored (random controls
+        from where its plans kept failing, :mod:`qreason.exploration`); ``None``: it did not.
     """
 
     controls: np.ndarray
@@ -220,6 +234,7 @@ class EpisodeTrace:
     terminated: bool = False
     true_observations: np.ndarray | None = None
     held: np.ndarray | None = None
+    explored_at: int | None = None
 
     def end_at(self, steps: int) -> None:
         """The plant terminated the episode after ``steps`` steps: keep only those."""
@@ -252,6 +267,7 @@ class EpisodeSummary:
     :param steps: the control steps run.
     :param gym_return: a gymnasium plant's return for the episode (the sum of its rewards, as
         gymnasium scores it; ``None`` for another plant). Recorded, never used to learn.
+    :param explored_at: the control step from which the episode explored (:attr:`EpisodeTrace.explored_at`).
     """
 
     episode: int
@@ -264,3 +280,4 @@ class EpisodeSummary:
     terminated: bool = False
     steps: int = 0
     gym_return: float | None = None
+    explored_at: int | None = None

@@ -120,6 +120,7 @@ def summary_of(learner: Learner, wall_time_s: float, meta: dict[str, Any], compl
     rewards = [s.reward for s in learner.summaries]
     balanced = [s.balanced for s in learner.summaries]
     first = next((s.episode for s in learner.summaries if s.balanced), None)
+    explored = [s.episode for s in learner.summaries if getattr(s, "explored_at", None) is not None]
     return {
         "complete": complete,
         "domain": meta.get("domain"),
@@ -131,6 +132,8 @@ def summary_of(learner: Learner, wall_time_s: float, meta: dict[str, Any], compl
         "gym_returns": _gym_returns(learner),
         "terminated": [s.terminated for s in learner.summaries],
         "experimentation_episodes": learner.experiment_episodes,
+        "explorations": len(explored),
+        "explored_episodes": explored,
         "time": {"dt_s": learner.task.domain.dt_s, "episode_steps": learner.task.episode_steps,
                  "stuck_s": learner.execution.stuck_s, "max_time_s": learner.execution.max_time_s,
                  "experiment_hold_s": list(learner.task.experiment_hold_s),

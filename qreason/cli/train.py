@@ -44,6 +44,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-alternate", action="store_true",
                    help="experiments are fresh random schedules; by default one that would start pushing the "
                    "same way as the previous experiment is mirrored")
+    p.add_argument("--explore-after", type=int, default=2, metavar="N",
+                   help="when N planned episodes in a row fail to succeed, each first failing at the same step, "
+                   "the next one explores: random controls from where that step fails (2; 0: never)")
+    p.add_argument("--delay-steps", type=int, default=0, metavar="N",
+                   help="the plant applies each control N control periods after it is commanded: induction pairs "
+                   "accelerations with the control applied, the executor decides on the state the control first "
+                   "acts in (0; a description's [execution] delay_steps)")
     p.add_argument("--depth", type=int, default=12, help="plans have 1..DEPTH steps (12)")
     p.add_argument("--seed", type=int, default=0, help="seed of every random choice (0)")
     p.add_argument("--out", default=None, metavar="DIR",
@@ -97,15 +104,20 @@ def _settings(args: argparse.Namespace):
     if args.max_experimentation is not None and args.max_experimentation < args.experimentation:
         raise InputError(f"--max-experimentation ({args.max_experimentation}) must be at least --experimentation "
                          f"({args.experimentation})")
+    if args.explore_after < 0:
+        raise InputError(f"--explore-after must be >= 0 (0: never explore), got {args.explore_after}")
     if args.depth < 1:
         raise InputError(f"--depth must be >= 1, got {args.depth}")
     if args.seed < 0:
         raise InputError(f"--seed must be >= 0, got {args.seed}")
-    execution = ExecutionSettings(depth=args.depth, plan_choice=args.plan_choice, hold=args.hold)
+    if args.delay_steps < 0:
+        raise InputError(f"--delay-steps must be >= 0, got {args.delay_steps}")
+    execution = ExecutionSettings(depth=args.depth, plan_choice=args.plan_choice, hold=args.hold,
+                                  delay_steps=args.delay_steps)
     return LearnerSettings(seed=args.seed, experimentation=args.experimentation, transitions=args.transitions,
                            execution=execution, rules_dir=args.rules, discover_landmarks=not args.no_landmarks,
                            switch_margin=args.switch_margin, max_experimentation=args.max_experimentation,
-                           alternate_experiments=not args.no_alternate)
+                           alternate_experiments=not args.no_alternate, explore_after=args.explore_after)
 
 
 def run(args: argparse.Namespace) -> int:

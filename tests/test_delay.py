@@ -1,0 +1,56 @@
+"""Actuator delay (qreason.delay): the controls applied, the state predicted through the controls in flight,
+and the learner told of the delay on a delayed plant."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from qreason.acceleration import AccelerationField
+from qreason.delay import DelayPredictor, applied_controls
+from qreason.errors import InputError
+from qreason.executor import Chain
+from qreason.records import ExecutionSettings
+
+
+def test_applied_controls_are_the_commanded_ones_later_and_neutral_before():
+    commanded = np.array([[1.0, 10.0], [2.0, 20.0], [3.0, 30.0]])
+    assert applied_controls(commanded, 0, np.zeros(2)) is commanded
+    assert applied_controls(commanded, 2, np.array([0.0, 5.0])).tolist() == [[0.0, 5.0], [0.0, 5.0], [1.0, 10.0]]
+    assert applied_controls(commanded, 5, np.zeros(2)).tolist() == [[0.0, 0.0]] * 3
+
+
+def _field(b0: float, b1: float, period: float | None = None) -> AccelerationField:
+    low = -np.pi if period else -10.0
+    return AccelerationField(low=low, bin_width=(2 * np.pi if period else 20.0) / 4, b0=(b0,) * 4, b1=(b1,) * 4,
+                             counts=(100,) * 4, u_low=-1.0, u_high=1.0, period=period)
+
+
+def test_the_predictor_carries_the_state_through_the_controls_in_flight():
+    chain = Chain("x", "v", "a")
+    dt = 0.1
+    pred = DelayPredictor(2, dt, ("x", "v"), [chain], {"x": _field(0.0, 2.0)}, np.zeros(1))
+    assert pred.predict(np.array([1.0, 0.5])).tolist() == pytest.approx([1.0 + 0.5 * 0.2, 0.5])  # neutral in flight
+    pred.sent(np.array([1.0]))  # now in flight: 0, 1 (a = 0, then a = 2)
+    x, v = 1.0 + 0.5 * dt, 0.5
+    x, v = x + v * dt + 0.5 * 2.0 * dt**2, v + 2.0 * dt
+    assert pred.predict(np.array([1.0, 0.5])).tolist() == pytest.approx([x, v])
+    pred.sent(np.array([-1.0]))
+    pred.sent(np.array([-1.0]))  # only the last two are in flight
+    x, v = 0.0 + 0.0 - 0.5 * 2.0 * dt**2, -2.0 * dt
+    x, v = x + v * dt - 0.5 * 2.0 * dt**2, v - 2.0 * dt
+    assert pred.predict(np.array([0.0, 0.0])).tolist() == pytest.approx([x, v])
+
+
+def test_a_circular_position_stays_in_its_range_and_a_variable_without_a_field_as_observed():
+    chain = Chain("theta", "omega", "alpha", period=2 * np.pi)
+    pred = DelayPredictor(1, 0.1, ("theta", "omega", "y"), [chain], {"theta": _field(0.0, 0.0, 2 * np.pi)},
+                          np.zeros(1))
+    theta, omega, y = pred.predict(np.array([np.pi - 0.05, 1.0, 7.0]))
+    assert theta == pytest.approx(-np.pi + 0.05) and omega == 1.0 and y == 7.0
+
+
+def test_delay_steps_must_be_a_whole_number_of_periods():
+    for bad in (-1, 1.5, True):
+        with pytest.raises(InputError, match="delay_steps"):
+            ExecutionSettings(delay_steps=bad)
