@@ -54,3 +54,41 @@ def test_delay_steps_must_be_a_whole_number_of_periods():
     for bad in (-1, 1.5, True):
         with pytest.raises(InputError, match="delay_steps"):
             ExecutionSettings(delay_steps=bad)
+
+
+def test_induction_samples_pair_each_acceleration_with_the_control_applied():
+    from qreason.domains import get_task
+    from qreason.experiment import chains_of, episode_samples
+    from qreason.records import EpisodeTrace
+
+    task = get_task("cartpole")
+    steps = 12
+    controls = np.arange(steps, dtype=float)[:, None]
+    trace = EpisodeTrace(controls, np.cumsum(np.ones((steps + 1, 2)), axis=0) * 0.01, np.zeros(steps))
+    chains = chains_of(task, {})
+    plain = episode_samples(task, trace, 0, chains)
+    late = episode_samples(task, trace, 0, chains, delay_steps=2)
+    # sample k averages the controls over its two steps: commanded k-1 and k; applied two steps later
+    k = plain["step"].astype(int)
+    assert plain["F"].tolist() == (k - 0.5).tolist()
+    applied = np.concatenate([[0.0, 0.0], np.arange(steps - 2, dtype=float)])  # the neutral 0 before the first
+    assert late["F"].tolist() == (0.5 * (applied[k - 1] + applied[k])).tolist()
+
+
+def _hold_force(delay_told: int) -> float:
+    from dataclasses import replace
+
+    from qreason.domains import get_task
+    from qreason.learner import Learner, LearnerSettings
+
+    settings = LearnerSettings(seed=100)
+    settings = replace(settings, execution=replace(settings.execution, delay_steps=delay_told))
+    learner = Learner(get_task("cartpole", {"action_delay_steps": 2}), settings)
+    summaries = [learner.run_episode() for _ in range(14)]
+    assert all(s.balanced for s in summaries[-3:])
+    forces = [np.abs(t.controls[t.held, 0]) for t in learner.traces[-3:] if t.held is not None]
+    return float(np.median(np.concatenate(forces)))
+
+
+def test_told_of_a_two_step_delay_the_hold_settles_instead_of_ringing():
+    assert _hold_force(2) < 0.5 * _hold_force(0)
