@@ -20,7 +20,8 @@ Variants:
 * ``qreason-noise20``: the default with 20 N Gaussian force noise and a 0.05 switching margin
   (``--plant force_noise_n=20 --switch-margin 0.05``); ``qreason-plain-noise20`` without landmarks;
 * the imperfections of a real rig (issue 15), each alone and all at once: ``qreason-sensor``
-  (1 deg and 0.05 rad/s Gaussian sensor noise), ``qreason-delay1`` and ``qreason-delay2`` (the
+  (1 deg and 0.05 rad/s Gaussian sensor noise, the learner told: ``--sensor-noise``, the state
+  estimator; ``-untold``: not), ``qreason-delay1`` and ``qreason-delay2`` (the
   force acts one or two steps late, and the learner is told: ``--delay-steps``; ``-untold``: not),
   ``qreason-cart20`` (a 20 kg cart), ``qreason-offset``
   (starts up to 0.3 rad off hanging down), ``qreason-noise40`` (40 N force noise, margin 0.05),
@@ -61,7 +62,11 @@ VARIANTS = {
     "qreason-plain-noise20": {"transitions": "hypotheses", "plan_choice": "shortest", "landmarks": False,
                               "plant": {"force_noise_n": 20.0}},
     "qreason-sensor": {"transitions": "hypotheses", "plan_choice": "shortest", "landmarks": True,
-                       "plant": {"observation_noise_rad": 0.017453292519943295, "observation_noise_rad_s": 0.05}},
+                       "plant": {"observation_noise_rad": 0.017453292519943295, "observation_noise_rad_s": 0.05},
+                       "sensor_noise": {"theta": 0.017453292519943295, "theta_dot": 0.05}},
+    "qreason-sensor-untold": {"transitions": "hypotheses", "plan_choice": "shortest", "landmarks": True,
+                              "plant": {"observation_noise_rad": 0.017453292519943295,
+                                        "observation_noise_rad_s": 0.05}},
     "qreason-delay1": {"transitions": "hypotheses", "plan_choice": "shortest", "landmarks": True,
                        "plant": {"action_delay_steps": 1}, "delay_steps": 1},
     "qreason-delay1-untold": {"transitions": "hypotheses", "plan_choice": "shortest", "landmarks": True,
@@ -78,7 +83,8 @@ VARIANTS = {
                         "plant": {"force_noise_n": 40.0}, "margin": 0.05},
     "qreason-rig": {"transitions": "hypotheses", "plan_choice": "shortest", "landmarks": True,
                     "plant": {"observation_noise_rad": 0.017453292519943295, "observation_noise_rad_s": 0.05,
-                              "action_delay_steps": 1, "force_noise_n": 20.0}, "margin": 0.05, "delay_steps": 1},
+                              "action_delay_steps": 1, "force_noise_n": 20.0}, "margin": 0.05, "delay_steps": 1,
+                    "sensor_noise": {"theta": 0.017453292519943295, "theta_dot": 0.05}},
 }
 
 
@@ -91,7 +97,7 @@ def one_run(variant: str, seed: int, episodes: int) -> dict:
     settings = LearnerSettings(seed=seed, transitions=cfg["transitions"], discover_landmarks=cfg["landmarks"],
                                switch_margin=cfg.get("margin", 0.0), max_experimentation=cfg.get("max_experimentation"),
                                alternate_experiments=cfg.get("alternate", True),
-                               explore_after=cfg.get("explore_after", 2))
+                               explore_after=cfg.get("explore_after", 2), sensor_noise=cfg.get("sensor_noise", ()))
     settings = replace(settings, execution=replace(settings.execution, plan_choice=cfg["plan_choice"],
                                                    hold=cfg.get("hold", "smooth"),
                                                    delay_steps=cfg.get("delay_steps", 0)))

@@ -28,10 +28,11 @@ from typing import Any
 
 import numpy as np
 
-from qreason.assembly import make_executor, make_planner
+from qreason.assembly import chains, make_executor, make_planner
 from qreason.checkpoint import ALLOWED, load_checkpoint
 from qreason.episode import Chooser, PlannedEpisode, choose_by
 from qreason.errors import InputError
+from qreason.estimator import EstimatingPlant, StateEstimator
 from qreason.expression import observe_all
 from qreason.guard import Guard
 from qreason.io import atomic_path
@@ -102,6 +103,17 @@ class Controller:
         self._random_choice: Chooser = choose_by(self.execution)
         self._episodes: dict[int, PlannedEpisode] = {}
         self._fresh: set[int] = set()
+        self._estimators: dict[int, StateEstimator] = {}  # noisy sensors: each environment's filter
+
+    def _estimate(self, x: np.ndarray, env: int, first: bool) -> np.ndarray:
+        """``x`` through environment ``env``'s state estimator where the sensors are noisy (else as it is)."""
+        if not self.settings.sensor_noise:
+            return x
+        if first or env not in self._estimators:
+            self._estimators[env] = StateEstimator.for_task(self.task, dict(self.settings.sensor_noise),
+                                                            chains(self.task, self.knowledge["circular"]))
+            return self._estimators[env].reset(x)
+        return self._estimators[env].update(x)
 
     # -- making one ----------------------------------------------------------------------------
     @classmethod
@@ -181,7 +193,7 @@ class Controller:
         self._fresh.discard(env)
         if observation is not None:
             ep = self._episodes[env] = self._episode(self.rng)
-            ep.start(self.variables(observation))
+            ep.start(self._estimate(self.variables(observation), env, first=True))
             self._fresh.add(env)
 
     def act(self, observation: Any, deterministic: bool = True, env: int = 0) -> np.ndarray:
@@ -198,12 +210,13 @@ class Controller:
         ep = self._episodes.get(env)
         if ep is None:
             ep = self._episodes[env] = self._episode(self.rng)
-            ep.start(x)
+            ep.start(self._estimate(x, env, first=True))
         elif env in self._fresh:  # reset(observation) planned already: this is that first observation
             self._fresh.discard(env)
-            ep.obs = x
+            if not self.settings.sensor_noise:  # (a filtered one was estimated by reset already)
+                ep.obs = x
         else:
-            ep.observe(x)
+            ep.observe(self._estimate(x, env, first=False))
         ep.choose = self._chooser(deterministic)
         return ep.control().copy()
 
@@ -240,6 +253,9 @@ class Controller:
         """
         rng = rng if rng is not None else self.rng
         plant = plant if plant is not None else self.task.make_plant()
+        if self.settings.sensor_noise:  # seen through the state estimator, as in training
+            plant = EstimatingPlant(plant, StateEstimator.for_task(self.task, dict(self.settings.sensor_noise),
+                                                                   chains(self.task, self.knowledge["circular"])))
         trace = self._episode(rng, deterministic, plant).run()
         task = self.task
         result = EvaluatedEpisode(

@@ -392,11 +392,16 @@ def _check_type(value: Any, annotation: str, where: str) -> None:
         ok = isinstance(value, int | float) and not isinstance(value, bool)
     elif "int" in kinds:
         ok = isinstance(value, int) and not isinstance(value, bool)
+    elif any(k.startswith("tuple") for k in kinds):  # pairs: a table of numbers (sensor_noise)
+        ok = isinstance(value, dict) and all(isinstance(v, int | float) and not isinstance(v, bool)
+                                             for v in value.values())
+        kinds = {"table"}
     else:
         ok = isinstance(value, str)
     if not ok:
-        wanted = {"bool": "true or false", "float": "a number", "int": "a whole number", "str": "a string"}
-        kind = next(k for k in ("bool", "float", "int", "str") if k in kinds or k == "str")
+        wanted = {"bool": "true or false", "float": "a number", "int": "a whole number", "str": "a string",
+                  "table": "a table of numbers"}
+        kind = next(k for k in ("bool", "float", "int", "table", "str") if k in kinds or k == "str")
         raise InputError(f"{where}: expected {wanted[kind]}, got {value!r}")
 
 

@@ -109,7 +109,7 @@ def chains_of(task: Task, periods: Mapping[str, float] | None = None) -> list[Ch
 
 def episode_samples(task: Task, trace: EpisodeTrace, episode: int, chains: Sequence[Chain],
                     drop_switch_samples: bool = False, segments: np.ndarray | None = None,
-                    delay_steps: int = 0) -> Samples:
+                    delay_steps: int = 0, estimated: bool = False) -> Samples:
     """Induction samples of one episode: per chain, control, position, velocity, acceleration.
 
     Every chain's columns come from the same steps: a sample is dropped when any chain's speed
@@ -124,6 +124,8 @@ def episode_samples(task: Task, trace: EpisodeTrace, episode: int, chains: Seque
     :param segments: the segment id of every step (a ``segment`` column; ``None``: none).
     :param delay_steps: the plant applies each control this many steps after it is commanded: each
         acceleration is paired with the control applied (:func:`~qreason.delay.applied_controls`).
+    :param estimated: the observations are a state estimator's (:mod:`qreason.estimator`): a chain
+        whose velocity is observed takes its acceleration from it, differenced once.
     """
     domain = task.domain
     controls = applied_controls(trace.controls, delay_steps, np.array([c.neutral for c in domain.controls]))
@@ -138,8 +140,10 @@ def episode_samples(task: Task, trace: EpisodeTrace, episode: int, chains: Seque
     for chain in chains:
         positions = trace.observations[:, names.index(chain.position)]
         keep &= below_speed_limit(positions, domain.dt_s, chain.period, task.speed_limits.get(chain.velocity))
+        velocities = (trace.observations[:, names.index(chain.velocity)]
+                      if estimated and chain.velocity in names else None)
         for j, control in enumerate(domain.controls):
-            part = samples_from_positions(positions, controls[:, j], domain.dt_s, chain.period,
+            part = samples_from_positions(positions, controls[:, j], domain.dt_s, chain.period, velocities=velocities,
                                           segments=segments, action_name=control.name, position_name=chain.position,
                                           velocity_name=chain.velocity, acceleration_name=chain.acceleration)
             columns.update(part.columns)

@@ -30,6 +30,7 @@ from qreason.assembly import chains, hold_supported, make_executor, make_planner
 from qreason.delay import applied_controls
 from qreason.episode import PlannedEpisode
 from qreason.errors import InputError
+from qreason.estimator import EstimatingPlant, StateEstimator
 from qreason.executor import Chain, Executor
 from qreason.experiment import episode_samples, random_episode, without_hold
 from qreason.exploration import repeated_failure
@@ -158,9 +159,13 @@ class Learner:
 
     @property
     def plant(self) -> Plant:
-        """The plant episodes run on, built from the task on first use."""
+        """The plant episodes run on, built from the task on first use (seen through the state
+        estimator where the settings say the sensors are noisy, :mod:`qreason.estimator`)."""
         if self._plant is None:
-            self._plant = self.task.make_plant()
+            plant = self.task.make_plant()
+            noise = dict(self.settings.sensor_noise)
+            self._plant = EstimatingPlant(plant, StateEstimator.for_task(self.task, noise, self.chains())) \
+                if noise else plant
         return self._plant
 
     @property
@@ -204,6 +209,8 @@ class Learner:
                 execution, self.rng, plant=self.plant, preferred=preferred, guard=Guard.of(self.task, self.traces),
                 linear_hold=self.linear_hold, explore_at=explore_at,
             ).run()
+        if isinstance(self.plant, EstimatingPlant):  # the raw readings beside the estimates
+            trace.readings = np.array(self.plant.readings[: len(trace.observations)])
         self._feedback(trace)
         if trace.kind == "planned":
             self.memory.after_episode(trace, used_preferred, self.space, self.task.domain)
@@ -272,8 +279,10 @@ class Learner:
     def _samples_of(self, traces: list[EpisodeTrace], first: int) -> Samples:
         chains = self.chains()
         delay = self.settings.execution.delay_steps  # accelerations paired with the control applied
+        estimated = bool(self.settings.sensor_noise)  # accelerations from the estimated velocities
         parts = [without_hold(episode_samples(self.task, tr, first + e, chains, self.settings.drop_switch_samples,
-                                              delay_steps=delay), tr) for e, tr in enumerate(traces)]
+                                              delay_steps=delay, estimated=estimated), tr)
+                 for e, tr in enumerate(traces)]
         return Samples({n: np.concatenate([p[n] for p in parts]) for n in parts[0].names})
 
     def refine(self) -> None:

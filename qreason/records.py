@@ -13,6 +13,7 @@ import them from here, and this module imports nothing above :mod:`qreason.error
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -133,6 +134,9 @@ class LearnerSettings:
         that is more.
     :param support_gap: the widest such gap still counted as support (units of the conditional
         variable; radians for angles).
+    :param sensor_noise: ``(variable, standard deviation)`` pairs (internal units; a mapping is
+        accepted): the sensors are this noisy, and every observation goes through a Kalman filter
+        on its chain first (:mod:`qreason.estimator`); empty: observations are used as they are.
     :param explore_after: a planned episode explores from where the plans fail (random controls,
         :mod:`qreason.exploration`) once this many planned episodes in a row have failed to
         succeed, each first failing at the same step (0: never).
@@ -161,6 +165,7 @@ class LearnerSettings:
     support_gap: float = math.radians(20.0)
     alternate_experiments: bool = True
     explore_after: int = 2
+    sensor_noise: tuple[tuple[str, float], ...] = ()
 
     @property
     def experiment_limit(self) -> int:
@@ -172,6 +177,16 @@ class LearnerSettings:
             raise InputError(f"transitions must be one of {TRANSITION_MODES}, got {self.transitions!r}")
         if self.experimentation < 1:
             raise InputError("at least one experimentation episode is needed to induce a model")
+        if isinstance(self.sensor_noise, Mapping):  # a description's table
+            object.__setattr__(self, "sensor_noise", tuple(sorted(self.sensor_noise.items())))
+        try:
+            noise = tuple((str(n), float(sd)) for n, sd in self.sensor_noise)
+        except (TypeError, ValueError):
+            raise InputError(f"sensor_noise must map variables to standard deviations, got {self.sensor_noise!r}") \
+                from None
+        if any(not (math.isfinite(sd) and sd > 0) for _, sd in noise):
+            raise InputError(f"sensor_noise: every standard deviation must be a positive number, got {noise}")
+        object.__setattr__(self, "sensor_noise", noise)
         if self.explore_after < 0:
             raise InputError(f"explore_after must be >= 0 (0: never explore), got {self.explore_after}")
         if self.max_experimentation is not None and self.max_experimentation < self.experimentation:
@@ -223,6 +238,8 @@ class EpisodeTrace:
         (``None``: no step did); the acceleration field leaves those samples out.
     :param explored_at: the control step from which a planned episode explored (random controls
         from where its plans kept failing, :mod:`qreason.exploration`); ``None``: it did not.
+    :param readings: ``(T + 1, k)`` the sensors' raw readings where a state estimator turned them into
+        ``observations`` (:mod:`qreason.estimator`); ``None``: the observations are the readings.
     """
 
     controls: np.ndarray
@@ -235,6 +252,7 @@ class EpisodeTrace:
     true_observations: np.ndarray | None = None
     held: np.ndarray | None = None
     explored_at: int | None = None
+    readings: np.ndarray | None = None
 
     def end_at(self, steps: int) -> None:
         """The plant terminated the episode after ``steps`` steps: keep only those."""
@@ -244,6 +262,8 @@ class EpisodeTrace:
             self.true_observations = self.true_observations[: steps + 1]
         if self.held is not None:
             self.held = self.held[:steps]
+        if self.readings is not None:
+            self.readings = self.readings[: steps + 1]
         self.terminated = True
 
     @property

@@ -17,6 +17,8 @@ final write failed (a full disk) never looks finished:
   ``(E, T + 1, k)``, so any result can be re-checked by replaying the controls; ``steps`` and
   ``terminated`` per episode (an episode the plant ended early is padded with NaN after its
   ``steps``); ``true_observations`` beside the observed ones where the plant's sensors are noisy;
+  ``readings``, the sensors' raw readings, where a state estimator made the observations from
+  them (``LearnerSettings.sensor_noise``);
 * ``transfer.json`` (a run started with ``--init-from``): what the transfer kept and changed,
   see :func:`qreason.transfer.transfer_report`;
 * ``learning_curve.png``; ``episode_last.png``, the final episode against time (every variable
@@ -192,6 +194,9 @@ def write_run(learner: Learner, out: str | os.PathLike[str], wall_time_s: float,
         steps=np.array([len(t.rewards) for t in learner.traces]),
         **({"true_observations": np.stack([_padded(t.measured, steps + 1) for t in learner.traces])}
            if any(t.true_observations is not None for t in learner.traces) else {}),
+        **({"readings": np.stack([_padded(t.readings if t.readings is not None else t.observations, steps + 1)
+                                  for t in learner.traces])}
+           if any(getattr(t, "readings", None) is not None for t in learner.traces) else {}),
         terminated=np.array([t.terminated for t in learner.traces]),
         variables=np.array(learner.task.domain.names),
         control_names=np.array([c.name for c in learner.task.domain.controls]),

@@ -285,6 +285,7 @@ def samples_from_positions(
     position_name: str = "q",
     velocity_name: str | None = None,
     acceleration_name: str | None = None,
+    velocities: np.ndarray | None = None,
 ) -> Samples:
     """Samples ``(action, q, q_dot, q_ddot)`` of one episode from its observed positions.
 
@@ -298,6 +299,9 @@ def samples_from_positions(
     :param position_name: name of the position column.
     :param velocity_name: name of the velocity column (default: the position's name + ``_dot``).
     :param acceleration_name: name of the acceleration column (default: the position's + ``_ddot``).
+    :param velocities: ``v_0 .. v_T``, the velocities as estimated (:mod:`qreason.estimator`): the
+        velocity column is ``v_k`` and the acceleration ``(v_{k+1} - v_{k-1}) / (2 dt)``, differenced
+        once instead of the positions twice (``None``: both from the positions).
     :returns: up to ``T - 1`` samples, with a ``step`` column (the index ``k``) besides the four,
         and a ``segment`` column when segments are given.
     """
@@ -311,10 +315,17 @@ def samples_from_positions(
     v = dq / dt_s  # v[k-1] = v_k, k = 1..T
     a = np.diff(v) / dt_s  # a[k-1] = a_k, k = 1..T-1
     k = np.arange(1, q.size - 1)
+    if velocities is not None:
+        w = np.asarray(velocities, dtype=float)
+        if w.shape != q.shape:
+            raise InputError(f"need one velocity per position, got {w.shape} and {q.shape}")
+        speed, a = w[k], (w[k + 1] - w[k - 1]) / (2 * dt_s)
+    else:
+        speed = 0.5 * (v[k - 1] + v[k])
     columns = {
         action_name: 0.5 * (f[k - 1] + f[k]),
         position_name: q[k],
-        velocity_name or f"{position_name}_dot": 0.5 * (v[k - 1] + v[k]),
+        velocity_name or f"{position_name}_dot": speed,
         acceleration_name or f"{position_name}_ddot": a,
         "step": k.astype(float),
     }

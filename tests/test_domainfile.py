@@ -144,7 +144,8 @@ def test_shipped_descriptions_and_get_task():
     assert pendulum.success_steps == 50 and pendulum.measure_wrapped == ("theta",)
     assert pendulum.speed_limits == {"theta_dot": 8.0} and pendulum.experiment_hold_s == (0.05, 0.5)
     assert get_task(str(shipped_domains()["pendulum"])).domain == pendulum.domain
-    with pytest.raises(InputError, match="unknown domain 'nope'; shipped domains: cartpole, cartpole-track, "):
+    with pytest.raises(InputError,
+                       match="unknown domain 'nope'; shipped domains: cartpole, cartpole-rig, cartpole-track, "):
         get_task("nope")
 
 

@@ -47,6 +47,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--explore-after", type=int, default=2, metavar="N",
                    help="when N planned episodes in a row fail to succeed, each first failing at the same step, "
                    "the next one explores: random controls from where that step fails (2; 0: never)")
+    p.add_argument("--sensor-noise", default=None, metavar="VAR=SD,...",
+                   help="the sensors' noise, standard deviations in internal units (e.g. theta=0.0175,theta_dot=0.05): "
+                   "every observation goes through a Kalman filter on its chain first (default: none; a "
+                   "description's [learner] sensor_noise)")
     p.add_argument("--delay-steps", type=int, default=0, metavar="N",
                    help="the plant applies each control N control periods after it is commanded: induction pairs "
                    "accelerations with the control applied, the executor decides on the state the control first "
@@ -117,7 +121,24 @@ def _settings(args: argparse.Namespace):
     return LearnerSettings(seed=args.seed, experimentation=args.experimentation, transitions=args.transitions,
                            execution=execution, rules_dir=args.rules, discover_landmarks=not args.no_landmarks,
                            switch_margin=args.switch_margin, max_experimentation=args.max_experimentation,
-                           alternate_experiments=not args.no_alternate, explore_after=args.explore_after)
+                           alternate_experiments=not args.no_alternate, explore_after=args.explore_after,
+                           sensor_noise=_sensor_noise(args.sensor_noise))
+
+
+def _sensor_noise(text: str | None) -> tuple[tuple[str, float], ...]:
+    """``--sensor-noise theta=0.0175,theta_dot=0.05`` as ``LearnerSettings.sensor_noise`` pairs (empty: none)."""
+    out: dict[str, float] = {}
+    for part in (text or "").split(","):
+        if not part.strip():
+            continue
+        name, sep, value = part.partition("=")
+        try:
+            out[name.strip()] = float(value)
+        except ValueError:
+            sep = ""
+        if not sep or not name.strip():
+            raise InputError(f"--sensor-noise takes VAR=SD pairs separated by commas, got {part.strip()!r}")
+    return tuple(sorted(out.items()))
 
 
 def run(args: argparse.Namespace) -> int:
