@@ -3,6 +3,10 @@
 Run: ``python examples/bench_speed.py --seeds 3 --episodes 60`` on an otherwise idle machine.
 Prints the median and the 90th percentile of a planned episode (planning with clingo, execution
 at 50 Hz and refinement included) and of a whole run, against the 6 s an episode takes in real time.
+``--episodes 1000`` (with ``--seed-start S``) adds, by episode range, the median CPU time of a
+planned episode as a ratio to the simulator floor of the same process (its own controls replayed
+on a fresh plant: the cost of simulating the same steps) and the resident memory at the range's
+end (issue 18: at most 10x the floor over episodes 21-150; episodes 901-1000 within 1.2x of 21-40).
 ``--startup`` instead times the command line's start (``qreason --help``, ``qreason --version``,
 ``import qreason.learner``) against the interpreter's own (``python -c pass``), each the median
 of ``--repeats`` fresh processes.
@@ -25,6 +29,7 @@ def main() -> None:
     """Time every episode of a few seeded runs and print a Markdown table."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=3)
+    parser.add_argument("--seed-start", type=int, default=0)
     parser.add_argument("--episodes", type=int, default=60)
     parser.add_argument("--startup", action="store_true", help="time the command line's start instead")
     parser.add_argument("--repeats", type=int, default=7, help="fresh processes per --startup measure (7)")
@@ -32,8 +37,12 @@ def main() -> None:
     if args.startup:
         startup(args.repeats)
         return
+    if args.seeds < 1 or args.episodes < 4 or args.seed_start < 0:
+        parser.error("--seeds >= 1, --episodes >= 4 and --seed-start >= 0")
     wall, cpu, runs = [], [], []
-    for seed in range(args.seeds):
+    ratios: dict[tuple[int, int], list[float]] = {r: [] for r in RANGES if r[0] <= args.episodes}
+    memory: dict[tuple[int, int], float] = {}
+    for seed in range(args.seed_start, args.seed_start + args.seeds):
         learner = Learner(get_task("cartpole"), LearnerSettings(seed=seed))
         start = time.perf_counter()
         for _ in range(args.episodes):
@@ -42,6 +51,12 @@ def main() -> None:
             if summary.kind == "planned":
                 wall.append(time.perf_counter() - w0)
                 cpu.append(time.process_time() - c0)
+                for (a, b), xs in ratios.items():
+                    if a <= summary.episode <= b:
+                        xs.append(cpu[-1] / simulator_floor(learner))
+            for r in ratios:
+                if summary.episode == min(r[1], args.episodes):
+                    memory[r] = max(memory.get(r, 0.0), resident_mib())
         runs.append(time.perf_counter() - start)
 
     def pct(xs: list[float], q: float) -> float:
@@ -53,6 +68,44 @@ def main() -> None:
     print(f"| planned episode, wall | {1e3 * statistics.median(wall):.1f} ms | {1e3 * pct(wall, 0.9):.1f} ms | 6 s |")
     print(f"| planned episode, CPU | {1e3 * statistics.median(cpu):.1f} ms | {1e3 * pct(cpu, 0.9):.1f} ms | |")
     print(f"| run of {args.episodes} episodes, wall | {statistics.median(runs):.2f} s | {max(runs):.2f} s (max) | |")
+    if args.episodes > 60:
+        print("\n| episodes | planned episodes | CPU / simulator floor (median) | resident memory at the end (max) |")
+        print("|---|---|---|---|")
+        for (a, b), xs in ratios.items():
+            if xs:
+                print(f"| {a}-{min(b, args.episodes)} | {len(xs)} | {statistics.median(xs):.1f}x | "
+                      f"{memory.get((a, b), 0.0):.0f} MiB |")
+
+
+#: The episode ranges of the ratio table.
+RANGES = ((4, 20), (21, 40), (41, 150), (151, 500), (501, 900), (901, 1000))
+
+
+def simulator_floor(learner: Learner) -> float:
+    """CPU seconds to simulate the last episode's steps again: its controls replayed on a fresh plant."""
+    import numpy as np
+
+    trace = learner.traces[-1]
+    plant = learner.task.make_plant()
+    t0 = time.process_time()
+    plant.reset(np.random.default_rng(0))
+    for u in trace.controls:
+        plant.step(u)
+    return max(time.process_time() - t0, 1e-6)
+
+
+def resident_mib() -> float:
+    """The process's resident memory now (``/proc/self/statm``; elsewhere the peak, from ``resource``)."""
+    try:
+        with open("/proc/self/statm") as f:
+            pages = int(f.read().split()[1])
+        import os
+
+        return pages * os.sysconf("SC_PAGE_SIZE") / 2**20
+    except (OSError, ValueError, IndexError):
+        import resource
+
+        return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
 def startup(repeats: int) -> None:

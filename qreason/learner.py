@@ -27,7 +27,7 @@ import numpy as np
 from qreason.abstraction import abstract_trace
 from qreason.acceleration import AccelerationField
 from qreason.assembly import chains, hold_supported, make_executor, make_planner
-from qreason.delay import applied_controls
+from qreason.delay import applied_controls, estimate_delay
 from qreason.episode import PlannedEpisode
 from qreason.errors import InputError
 from qreason.estimator import EstimatingPlant, StateEstimator
@@ -75,6 +75,7 @@ class Learner:
         self.top_speeds: dict[str, float] = {}
         self.linear_hold: LinearHold | None = None  # the goal's regulator when it holds an unplanned chain
         self._blas: Any = None  # threadpoolctl's view of the BLAS libraries, for the regulator's fits
+        self.delay_estimate: int | None = None  # the actuator's delay estimated from the experiments
         self.summaries: list[EpisodeSummary] = []
         self.memory = PlanMemory(self.settings.discover_landmarks, self.settings.switch_tolerance,
                                  self.settings.switch_margin)
@@ -301,6 +302,12 @@ class Learner:
             [c.name for c in domain.controls], list(self.task.dependents), list(self.task.conditional),
             periods, units=units, tree=TreeOptions(max_samples=self.settings.max_tree_samples),
         )
+        if self.settings.estimate_delay and self.delay_estimate is None:  # before the first samples are made
+            self.delay_estimate = estimate_delay(self.task, self.traces, self.chains(), estimated=bool(
+                self.settings.sensor_noise))
+            log.info("the actuator's delay, estimated from the experiments: %d steps", self.delay_estimate)
+            self.settings = replace(self.settings, execution=replace(self.settings.execution,
+                                                                     delay_steps=self.delay_estimate))
         if self.induction is None or self.induction.settings != settings:
             self.samples = self._samples_of(self.traces, 0)
             if len(self.samples) == 0 and self.traces:

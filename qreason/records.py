@@ -137,6 +137,8 @@ class LearnerSettings:
     :param sensor_noise: ``(variable, standard deviation)`` pairs (internal units; a mapping is
         accepted): the sensors are this noisy, and every observation goes through a Kalman filter
         on its chain first (:mod:`qreason.estimator`); empty: observations are used as they are.
+    :param estimate_delay: estimate the actuator's delay from the experiments
+        (:func:`~qreason.delay.estimate_delay`) and use it as ``execution.delay_steps``.
     :param explore_after: a planned episode explores from where the plans fail (random controls,
         :mod:`qreason.exploration`) once this many planned episodes in a row have failed to
         succeed, each first failing at the same step (0: never).
@@ -166,6 +168,7 @@ class LearnerSettings:
     alternate_experiments: bool = True
     explore_after: int = 2
     sensor_noise: tuple[tuple[str, float], ...] = ()
+    estimate_delay: bool = False
 
     @property
     def experiment_limit(self) -> int:

@@ -92,3 +92,19 @@ def _hold_force(delay_told: int) -> float:
 
 def test_told_of_a_two_step_delay_the_hold_settles_instead_of_ringing():
     assert _hold_force(2) < 0.5 * _hold_force(0)
+
+
+@pytest.mark.parametrize("delay", [0, 2])
+def test_the_delay_is_estimated_from_the_experiments(delay):
+    from qreason.delay import estimate_delay
+    from qreason.domains import get_task
+    from qreason.learner import Learner, LearnerSettings
+
+    task = get_task("cartpole", {"action_delay_steps": delay, "force_noise_n": 20.0})
+    learner = Learner(task, LearnerSettings(seed=7, estimate_delay=True))
+    for _ in range(4):
+        learner.run_episode()
+    assert learner.delay_estimate == delay and learner.settings.execution.delay_steps == delay
+    experiments = learner.traces[:3]
+    assert estimate_delay(task, experiments, learner.chains()) == delay
+    assert estimate_delay(task, experiments, learner.chains(), max_steps=0) == 0  # only 0 considered

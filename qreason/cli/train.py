@@ -51,10 +51,11 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="the sensors' noise, standard deviations in internal units (e.g. theta=0.0175,theta_dot=0.05): "
                    "every observation goes through a Kalman filter on its chain first (default: none; a "
                    "description's [learner] sensor_noise)")
-    p.add_argument("--delay-steps", type=int, default=0, metavar="N",
+    p.add_argument("--delay-steps", default="0", metavar="N|auto",
                    help="the plant applies each control N control periods after it is commanded: induction pairs "
-                   "accelerations with the control applied, the executor decides on the state the control first "
-                   "acts in (0; a description's [execution] delay_steps)")
+                   "accelerations with the control applied, the goal's hold decides on the state the control first "
+                   "acts in (0; auto: estimated from the experiments; a description's [execution] delay_steps, "
+                   "[learner] estimate_delay)")
     p.add_argument("--depth", type=int, default=12, help="plans have 1..DEPTH steps (12)")
     p.add_argument("--seed", type=int, default=0, help="seed of every random choice (0)")
     p.add_argument("--out", default=None, metavar="DIR",
@@ -114,15 +115,16 @@ def _settings(args: argparse.Namespace):
         raise InputError(f"--depth must be >= 1, got {args.depth}")
     if args.seed < 0:
         raise InputError(f"--seed must be >= 0, got {args.seed}")
-    if args.delay_steps < 0:
-        raise InputError(f"--delay-steps must be >= 0, got {args.delay_steps}")
+    auto = args.delay_steps.strip() == "auto"
+    if not auto and not (args.delay_steps.strip().isdigit()):
+        raise InputError(f"--delay-steps takes a whole number >= 0 or auto, got {args.delay_steps!r}")
     execution = ExecutionSettings(depth=args.depth, plan_choice=args.plan_choice, hold=args.hold,
-                                  delay_steps=args.delay_steps)
+                                  delay_steps=0 if auto else int(args.delay_steps))
     return LearnerSettings(seed=args.seed, experimentation=args.experimentation, transitions=args.transitions,
                            execution=execution, rules_dir=args.rules, discover_landmarks=not args.no_landmarks,
                            switch_margin=args.switch_margin, max_experimentation=args.max_experimentation,
                            alternate_experiments=not args.no_alternate, explore_after=args.explore_after,
-                           sensor_noise=_sensor_noise(args.sensor_noise))
+                           sensor_noise=_sensor_noise(args.sensor_noise), estimate_delay=auto)
 
 
 def _sensor_noise(text: str | None) -> tuple[tuple[str, float], ...]:
