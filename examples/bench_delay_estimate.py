@@ -5,7 +5,7 @@ Run: ``python examples/bench_delay_estimate.py --seeds 10 --seed-start 100`` (``
 
 For every delay (0, 1, 2 control periods) on the paper's plant, clean and on a noisy rig (1 deg
 and 0.05 rad/s of sensor noise through the state estimator, 20 N of force noise), each seed runs
-its three random experiments and :func:`qreason.delay.estimate_delay` picks the delay that
+its three random experiments and :func:`qreason.experiment.estimate_delay` picks the delay that
 explains their accelerations best. The table counts the right answers and lists the wrong ones.
 """
 
@@ -15,8 +15,8 @@ import argparse
 import math
 from collections import Counter
 
-from qreason.delay import estimate_delay
 from qreason.domains import get_task
+from qreason.experiment import estimate_delay
 from qreason.learner import Learner, LearnerSettings
 
 NOISE = {"theta": math.radians(1.0), "theta_dot": 0.05}

@@ -15,10 +15,8 @@ past it). So:
   along the plan is still judged on the observation itself.
 
 With ``d = 0`` nothing here changes anything. Where the description does not give the delay, it
-can be estimated from the experiments (:func:`estimate_delay`, ``--delay-steps auto``): the
-random forces switch at random times, so every candidate delay pairs the accelerations with
-a shifted copy of the controls; the reachable-acceleration field fitted on the true pairing
-explains them best.
+can be estimated from the experiments (:func:`qreason.experiment.estimate_delay`,
+``--delay-steps auto``).
 
 >>> import numpy as np
 >>> applied_controls(np.array([[1.0], [2.0], [3.0]]), 1, np.array([0.0])).ravel().tolist()
@@ -27,7 +25,6 @@ explains them best.
 
 from __future__ import annotations
 
-import math
 from collections import deque
 from collections.abc import Mapping, Sequence
 
@@ -35,13 +32,8 @@ import numpy as np
 
 from qreason.acceleration import AccelerationField
 from qreason.executor import Chain
-from qreason.records import EpisodeTrace
-from qreason.task import Task
 
-__all__ = ["DelayPredictor", "applied_controls", "estimate_delay"]
-
-#: The longest delay :func:`estimate_delay` considers, in control periods.
-MAX_DELAY_STEPS = 5
+__all__ = ["DelayPredictor", "applied_controls"]
 
 
 def applied_controls(controls: np.ndarray, delay_steps: int, neutral: np.ndarray) -> np.ndarray:
@@ -98,41 +90,3 @@ class DelayPredictor:
                     x[i] = field_.low + (x[i] - field_.low) % period
         return x
 
-
-def estimate_delay(task: Task, traces: Sequence[EpisodeTrace], chains: Sequence[Chain],
-                   max_steps: int = MAX_DELAY_STEPS, estimated: bool = False) -> int:
-    """The delay, in control periods, that best explains the experiments' accelerations.
-
-    For every candidate ``d`` in ``0..max_steps`` the induction samples pair each acceleration with
-    the control commanded ``d`` steps before; a reachable-acceleration field (a line per bin of the
-    position) is fitted on each chain, and the candidate with the least squared residual over all
-    chains wins (ties: the shorter delay).
-
-    :param traces: the experimentation episodes (random controls held for random times).
-    :param chains: the derivative chains (with the periods of circular positions).
-    :param estimated: the observations are a state estimator's (see :func:`~qreason.experiment.episode_samples`).
-    """
-    from qreason.experiment import episode_samples
-
-    domain = task.domain
-    control = domain.controls[0]
-    best, best_cost = 0, math.inf
-    for d in range(max_steps + 1):
-        cost = 0.0
-        parts = [episode_samples(task, tr, e, chains, delay_steps=d, estimated=estimated)
-                 for e, tr in enumerate(traces)]
-        for chain in chains:
-            pos = np.concatenate([p[chain.position] for p in parts])
-            acc = np.concatenate([p[chain.acceleration] for p in parts])
-            u = np.concatenate([p[control.name] for p in parts])
-            if len(pos) < 2:
-                continue
-            var = domain.variable(chain.position)
-            bounds = (var.low, var.high) if var.low is not None and var.high is not None else None
-            field_ = AccelerationField.fit(pos, acc, u, (control.low, control.high), period=chain.period,
-                                           bounds=bounds)
-            predicted = np.array([field_.predict(float(x), float(v)) for x, v in zip(pos, u, strict=True)])
-            cost += float(np.mean((acc - predicted) ** 2)) / max(float(np.var(acc)), 1e-12)
-        if cost < best_cost * (1 - 1e-9):
-            best, best_cost = d, cost
-    return best

@@ -14,10 +14,12 @@ the observed positions. :func:`experiment` does both for several episodes (``qre
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 
 import numpy as np
 
+from qreason.acceleration import AccelerationField
 from qreason.delay import applied_controls
 from qreason.errors import InputError
 from qreason.executor import Chain
@@ -26,7 +28,10 @@ from qreason.records import EpisodeTrace
 from qreason.samples import Samples, below_speed_limit, random_schedule, samples_from_positions
 from qreason.task import Plant, Task, terminated, true_observation
 
-__all__ = ["random_episode", "episode_samples", "chains_of", "experiment", "without_hold"]
+__all__ = ["random_episode", "episode_samples", "chains_of", "experiment", "without_hold", "estimate_delay"]
+
+#: The longest delay :func:`estimate_delay` considers, in control periods.
+MAX_DELAY_STEPS = 5
 
 
 def random_episode(task: Task, plant: Plant, rng: np.random.Generator, previous: np.ndarray | None = None,
@@ -199,3 +204,42 @@ def without_hold(samples: Samples, trace: EpisodeTrace) -> Samples:
     step = np.clip(samples["step"].astype(int), 0, len(held) - 1)
     keep = ~(held[step] | held[np.maximum(step - 1, 0)])
     return Samples({n: samples[n][keep] for n in samples.names})
+
+
+def estimate_delay(task: Task, traces: Sequence[EpisodeTrace], chains: Sequence[Chain],
+                   max_steps: int = MAX_DELAY_STEPS, estimated: bool = False) -> int:
+    """The delay, in control periods, that best explains the experiments' accelerations.
+
+    The experiments' random controls switch at random times, so every candidate delay pairs the
+    accelerations with a shifted copy of the controls, and the field fitted on the true pairing
+    explains them best. For every candidate ``d`` in ``0..max_steps`` the induction samples pair each acceleration with
+    the control commanded ``d`` steps before; a reachable-acceleration field (a line per bin of the
+    position) is fitted on each chain, and the candidate with the least squared residual over all
+    chains wins (ties: the shorter delay).
+
+    :param traces: the experimentation episodes (random controls held for random times).
+    :param chains: the derivative chains (with the periods of circular positions).
+    :param estimated: the observations are a state estimator's (see :func:`~qreason.experiment.episode_samples`).
+    """
+    domain = task.domain
+    control = domain.controls[0]
+    best, best_cost = 0, math.inf
+    for d in range(max_steps + 1):
+        cost = 0.0
+        parts = [episode_samples(task, tr, e, chains, delay_steps=d, estimated=estimated)
+                 for e, tr in enumerate(traces)]
+        for chain in chains:
+            pos = np.concatenate([p[chain.position] for p in parts])
+            acc = np.concatenate([p[chain.acceleration] for p in parts])
+            u = np.concatenate([p[control.name] for p in parts])
+            if len(pos) < 2:
+                continue
+            var = domain.variable(chain.position)
+            bounds = (var.low, var.high) if var.low is not None and var.high is not None else None
+            field_ = AccelerationField.fit(pos, acc, u, (control.low, control.high), period=chain.period,
+                                           bounds=bounds)
+            predicted = np.array([field_.predict(float(x), float(v)) for x, v in zip(pos, u, strict=True)])
+            cost += float(np.mean((acc - predicted) ** 2)) / max(float(np.var(acc)), 1e-12)
+        if cost < best_cost * (1 - 1e-9):
+            best, best_cost = d, cost
+    return best

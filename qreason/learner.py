@@ -27,12 +27,12 @@ import numpy as np
 from qreason.abstraction import abstract_trace
 from qreason.acceleration import AccelerationField
 from qreason.assembly import chains, hold_supported, make_executor, make_planner
-from qreason.delay import applied_controls, estimate_delay
+from qreason.delay import applied_controls
 from qreason.episode import PlannedEpisode
 from qreason.errors import InputError
 from qreason.estimator import EstimatingPlant, StateEstimator
 from qreason.executor import Chain, Executor
-from qreason.experiment import episode_samples, random_episode, without_hold
+from qreason.experiment import episode_samples, estimate_delay, random_episode, without_hold
 from qreason.exploration import repeated_failure
 from qreason.guard import Guard
 from qreason.knowledge import StartingKnowledge
@@ -73,6 +73,7 @@ class Learner:
         self.transitions = TransitionTable()
         self.fields: dict[str, AccelerationField] = {}
         self.top_speeds: dict[str, float] = {}
+        self._speeds_seen: dict[str, tuple[int, float]] = {}  # traces counted into top_speeds, and their max
         self.linear_hold: LinearHold | None = None  # the goal's regulator when it holds an unplanned chain
         self._blas: Any = None  # threadpoolctl's view of the BLAS libraries, for the regulator's fits
         self.delay_estimate: int | None = None  # the actuator's delay estimated from the experiments
@@ -391,8 +392,10 @@ class Learner:
                 self.samples[pos], self.samples[chain.acceleration], self.samples[control.name],
                 (control.low, control.high), period=chain.period, bounds=bounds,
             )
-            speeds = np.concatenate([np.abs(t.observations[:, domain.names.index(vel)]) for t in self.traces])
-            self.top_speeds[vel] = float(speeds.max())
+            done, top = self._speeds_seen.get(vel, (0, -np.inf))  # a running max over the traces: exact
+            top = max([top] + [float(np.abs(t.observations[:, domain.names.index(vel)]).max())
+                               for t in self.traces[done:]])
+            self.top_speeds[vel], self._speeds_seen[vel] = top, (len(self.traces), top)
 
     # -- the parts the episode uses -------------------------------------------------------------
     def situation(self) -> str:

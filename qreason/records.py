@@ -138,7 +138,7 @@ class LearnerSettings:
         accepted): the sensors are this noisy, and every observation goes through a Kalman filter
         on its chain first (:mod:`qreason.estimator`); empty: observations are used as they are.
     :param estimate_delay: estimate the actuator's delay from the experiments
-        (:func:`~qreason.delay.estimate_delay`) and use it as ``execution.delay_steps``.
+        (:func:`~qreason.experiment.estimate_delay`) and use it as ``execution.delay_steps``.
     :param explore_after: a planned episode explores from where the plans fail (random controls,
         :mod:`qreason.exploration`) once this many planned episodes in a row have failed to
         succeed, each first failing at the same step (0: never).

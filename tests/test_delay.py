@@ -96,8 +96,8 @@ def test_told_of_a_two_step_delay_the_hold_settles_instead_of_ringing():
 
 @pytest.mark.parametrize("delay", [0, 2])
 def test_the_delay_is_estimated_from_the_experiments(delay):
-    from qreason.delay import estimate_delay
     from qreason.domains import get_task
+    from qreason.experiment import estimate_delay
     from qreason.learner import Learner, LearnerSettings
 
     task = get_task("cartpole", {"action_delay_steps": delay, "force_noise_n": 20.0})
