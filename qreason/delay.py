@@ -9,10 +9,13 @@ past it). So:
 
 * induction pairs each acceleration with the control applied (:func:`applied_controls`: the
   commanded ones ``d`` steps later, the neutral value before the first arrives);
-* the executor decides on the state the control will first act in: the observation carried
-  ``d`` steps ahead through the controls already in flight (:class:`DelayPredictor`, with the
-  reachable-acceleration fields of the planned chains: ``a ~ b0 + b1 u`` per bin). Progress
-  along the plan is still judged on the observation itself.
+* the goal's hold (a feedback loop) decides on the state its control will first act in: the
+  observation carried ``d`` steps ahead through the controls already in flight
+  (:class:`DelayPredictor`, with the reachable-acceleration fields of the planned chains:
+  ``a ~ b0 + b1 u`` per bin, ``u`` the first control). The plan's bang-bang steps, and progress
+  along the plan, are judged on the observation itself (the switching landmark's tuning absorbs
+  their lag). Not yet delay-aware: the wall guard's stopping lines and the actions of a
+  transferred source's transitions.
 
 With ``d = 0`` nothing here changes anything. Where the description does not give the delay, it
 can be estimated from the experiments (:func:`qreason.experiment.estimate_delay`,
@@ -62,7 +65,8 @@ class DelayPredictor:
         (``x += v dt + a dt^2 / 2``, ``v += a dt``, ``a`` from the field at the first control),
         every other variable is left as observed.
     :param fields: position -> reachable-acceleration field.
-    :param neutral: ``(m,)`` the controls in flight when the episode starts (the plant's own idle value).
+    :param neutral: ``(m,)`` the controls in flight when the episode starts (the plant's own idle
+        value); only the first control is carried (the fields are fitted on it).
     """
 
     def __init__(self, delay_steps: int, dt_s: float, names: Sequence[str], chains: Sequence[Chain],

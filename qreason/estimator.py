@@ -54,9 +54,9 @@ class ChainFilter:
     :param low: where the position's range starts (``None``: unbounded).
     :param span: the range's width (``None``: unbounded).
     :param circular: known to be circular. A position with a finite range whose reading jumps
-        more than half the range in one step has wrapped (no bounded motion can): its innovation
-        goes the short way round and it is circular from then on; a bounded estimate of a
-        position not circular is clipped to the range.
+        more than half the range from one step to the next has wrapped (no bounded motion can):
+        it is circular from then on, and its innovations go the short way round; a bounded
+        estimate of a position not circular is clipped to the range.
     :param jerk: the white jerk's spectral density.
     """
 
@@ -79,20 +79,25 @@ class ChainFilter:
         self.low, self.span = low, span
         self.circular = circular and span is not None
         self.x = np.zeros(3)
+        self.last = 0.0  # the last position reading
 
     def reset(self, reading: Sequence[float]) -> np.ndarray:
         """Start from a reading (position, and velocity where read), at rest in acceleration."""
         self.x = np.array([reading[0], reading[1] if len(reading) > 1 else 0.0, 0.0])
+        self.last = float(reading[0])
         return self.x.copy()
 
     def update(self, reading: Sequence[float]) -> np.ndarray:
         """One control period on, one reading in: the estimate."""
         x = self.F @ self.x
-        y = np.asarray(reading, dtype=float) - self.H @ x
+        z = np.asarray(reading, dtype=float)
         span, low = self.span, self.low
-        if span is not None and abs(y[0]) > span / 2:  # a reading across the range: it wraps (the short way)
+        if span is not None and not self.circular and abs(z[0] - self.last) > span / 2:
+            self.circular = True  # one reading to the next across more than half the range: it wraps
+        y = z - self.H @ x
+        if self.circular and span is not None:  # the innovation the short way round
             y[0] = (y[0] + span / 2) % span - span / 2
-            self.circular = True
+        self.last = float(z[0])
         x = x + self.K @ y
         if span is not None and low is not None:  # back into the range: round a circle, else clipped
             x[0] = low + (x[0] - low) % span if self.circular else min(max(x[0], low), low + span)
@@ -116,15 +121,21 @@ class StateEstimator:
         """The estimator of ``task``'s chains from each variable's reading noise.
 
         :param noise: variable -> standard deviation (internal units); a chain whose position has
-            none is not filtered.
+            none is not filtered; a velocity read without a given noise is taken as noisy as its
+            position differenced over one control period.
         :param chains: the task's derivative chains (periods where circular).
-        :raises InputError: noise given for a variable the domain does not have.
+        :raises InputError: noise given for a variable the domain does not have, or for a velocity
+            without its position.
         """
         domain = task.domain
         unknown = sorted(set(noise) - set(domain.names))
         if unknown:
             raise InputError(f"sensor_noise names {', '.join(unknown)}, not a variable of the domain "
                              f"({', '.join(domain.names)})")
+        orphans = sorted(c.velocity for c in chains if c.velocity in noise and c.position not in noise)
+        if orphans:
+            raise InputError(f"sensor_noise gives {', '.join(orphans)} without its position: the filter runs on a "
+                             "chain's position (and velocity); give the position's noise too")
         filters = []
         for chain in chains:
             if chain.position not in noise:

@@ -190,19 +190,21 @@ def experiment(task: Task, rng: np.random.Generator, episodes: int, plant: Plant
     return Samples({n: np.concatenate([p[n] for p in parts]) for n in parts[0].names})
 
 
-def without_hold(samples: Samples, trace: EpisodeTrace) -> Samples:
+def without_hold(samples: Samples, trace: EpisodeTrace, delay_steps: int = 0) -> Samples:
     """``samples`` of ``trace`` without those of its smooth hold of the goal.
 
     There the control is a smooth function of the state (closed-loop data, small controls at one
     spot): it cannot tell the control's effect from the state's, so Padé would read constraints
     into it and the acceleration field would be outweighed in its bins. A sample goes when the
-    step it is differenced at, or the one before, was held.
+    control applied at the step it is differenced at, or the one before, was the hold's (with a
+    delay of ``delay_steps``, the one commanded that many steps earlier).
     """
     held = trace.held
     if held is None or not len(samples):
         return samples
-    step = np.clip(samples["step"].astype(int), 0, len(held) - 1)
-    keep = ~(held[step] | held[np.maximum(step - 1, 0)])
+    applied = np.concatenate([np.zeros(delay_steps, dtype=bool), held])[: len(held)] if delay_steps > 0 else held
+    step = np.clip(samples["step"].astype(int), 0, len(applied) - 1)
+    keep = ~(applied[step] | applied[np.maximum(step - 1, 0)])
     return Samples({n: samples[n][keep] for n in samples.names})
 
 
@@ -212,7 +214,8 @@ def estimate_delay(task: Task, traces: Sequence[EpisodeTrace], chains: Sequence[
 
     The experiments' random controls switch at random times, so every candidate delay pairs the
     accelerations with a shifted copy of the controls, and the field fitted on the true pairing
-    explains them best. For every candidate ``d`` in ``0..max_steps`` the induction samples pair each acceleration with
+    explains them best. For every candidate ``d`` in ``0..max_steps`` the induction samples pair each
+    acceleration with
     the control commanded ``d`` steps before; a reachable-acceleration field (a line per bin of the
     position) is fitted on each chain, and the candidate with the least squared residual over all
     chains wins (ties: the shorter delay).

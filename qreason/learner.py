@@ -283,7 +283,7 @@ class Learner:
         delay = self.settings.execution.delay_steps  # accelerations paired with the control applied
         estimated = bool(self.settings.sensor_noise)  # accelerations from the estimated velocities
         parts = [without_hold(episode_samples(self.task, tr, first + e, chains, self.settings.drop_switch_samples,
-                                              delay_steps=delay, estimated=estimated), tr)
+                                              delay_steps=delay, estimated=estimated), tr, delay)
                  for e, tr in enumerate(traces)]
         return Samples({n: np.concatenate([p[n] for p in parts]) for n in parts[0].names})
 

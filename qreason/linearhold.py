@@ -107,6 +107,7 @@ def _tolerance(task: Task, name: str, position: str | None) -> float:
 
 def blas_libraries() -> ThreadpoolController:
     """threadpoolctl's controller of the process's BLAS libraries (for :func:`fit_linear_hold`'s ``blas``)."""
+    import scipy.linalg  # noqa: F401  (loads scipy's own OpenBLAS first, so that it is found too)
     from threadpoolctl import ThreadpoolController
 
     return ThreadpoolController()

@@ -63,8 +63,9 @@ class ExecutionSettings:
         chattering at the goal) or ``bang-bang`` (the qualitative action at full scale throughout,
         as the rest of the plan).
     :param delay_steps: the plant applies each control this many control periods after it is
-        commanded (an actuator's lag, :mod:`qreason.delay`): induction pairs accelerations with the
-        control applied, the executor decides on the state the control will first act in (0: none).
+        commanded (an actuator's lag, :mod:`qreason.delay`): induction and the observed transitions
+        pair accelerations with the control applied, the goal's hold decides on the state its
+        control will first act in; the plan's steps still act on the observation (0: none).
     """
 
     depth: int = DEPTH

@@ -108,3 +108,16 @@ def test_the_delay_is_estimated_from_the_experiments(delay):
     experiments = learner.traces[:3]
     assert estimate_delay(task, experiments, learner.chains()) == delay
     assert estimate_delay(task, experiments, learner.chains(), max_steps=0) == 0  # only 0 considered
+
+
+def test_the_hold_samples_are_left_out_where_the_hold_s_control_was_applied():
+    from qreason.experiment import without_hold
+    from qreason.records import EpisodeTrace
+    from qreason.samples import Samples
+
+    held = np.zeros(10, dtype=bool)
+    held[4:6] = True  # commanded by the hold at steps 4 and 5
+    trace = EpisodeTrace(np.zeros((10, 1)), np.zeros((11, 2)), np.zeros(10), held=held)
+    samples = Samples({"step": np.arange(1, 10, dtype=float), "F": np.zeros(9)})
+    assert without_hold(samples, trace)["step"].tolist() == [1, 2, 3, 7, 8, 9]
+    assert without_hold(samples, trace, delay_steps=2)["step"].tolist() == [1, 2, 3, 4, 5, 9]  # applied at 6, 7

@@ -126,3 +126,20 @@ def test_the_shipped_rig_tells_the_learner_its_noise_and_delay():
     params = task.make_plant().pole.params
     assert (params.observation_noise_rad, params.action_delay_steps, params.force_noise_n) == \
         (pytest.approx(math.radians(1.0)), 1, 20.0)
+
+
+def test_noise_on_a_velocity_without_its_position_is_refused():
+    from qreason.experiment import chains_of
+
+    task = get_task("cartpole")
+    with pytest.raises(InputError, match="theta_dot without its position"):
+        StateEstimator.for_task(task, {"theta_dot": 0.05}, chains_of(task, {}))
+
+
+def test_a_wild_prediction_does_not_make_a_bounded_position_circular():
+    f = ChainFilter(DT, 0.01, None, low=-1.0, span=2.0)
+    f.reset([0.0])
+    for x in (0.3, 0.6, 0.9, 0.95):  # fast, then stopping at the wall: the prediction overshoots the range
+        f.update([x])
+    f.update([0.95])
+    assert not f.circular

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import re
 import time
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -116,7 +117,7 @@ def _settings(args: argparse.Namespace):
     if args.seed < 0:
         raise InputError(f"--seed must be >= 0, got {args.seed}")
     auto = args.delay_steps.strip() == "auto"
-    if not auto and not (args.delay_steps.strip().isdigit()):
+    if not auto and not re.fullmatch(r"[0-9]+", args.delay_steps.strip()):
         raise InputError(f"--delay-steps takes a whole number >= 0 or auto, got {args.delay_steps!r}")
     execution = ExecutionSettings(depth=args.depth, plan_choice=args.plan_choice, hold=args.hold,
                                   delay_steps=0 if auto else int(args.delay_steps))

@@ -201,3 +201,11 @@ def test_init_from_never_writes_into_its_source(run_dir, tmp_path, monkeypatch, 
     assert main(["train", "--init-from", str(run_dir), "--episodes", "1", "--no-progress"]) == 0
     assert (tmp_path / "runs" / f"cartpole-seed0-from-{run_dir.name}" / "transfer.json").is_file()
     assert hashlib.md5((run_dir / "checkpoint.npz").read_bytes()).hexdigest() == digest
+
+
+def test_delay_steps_takes_a_whole_number_or_auto(tmp_path, capsys):
+    for bad in ("²", "-1", "1.5", "soon"):
+        assert main(["train", "--episodes", "4", "--delay-steps", bad, "--out", str(tmp_path / "r")]) == 2
+        err = capsys.readouterr().err.strip()
+        assert err.count("\n") == 0 and "--delay-steps takes a whole number" in err
+    assert not (tmp_path / "r").exists()
