@@ -30,6 +30,8 @@ class StartingKnowledge:
     :param evidence: episodes of another plant, kept as evidence of transitions only (abstracted
         over whatever state space the run has), oldest first.
     :param evidence_dt_s: their step time.
+    :param evidence_delay_steps: their plant's actuator delay (their transitions' actions are the
+        controls applied, :func:`~qreason.delay.applied_controls`).
     :param failed: failure counts of transitions (negative evidence).
     :param switches: switching landmarks, their tuners as they should start.
     :param remembered: the episode of the plan that worked.
@@ -46,6 +48,7 @@ class StartingKnowledge:
     circular: set[str] = field(default_factory=set)
     evidence: list[EpisodeTrace] = field(default_factory=list)
     evidence_dt_s: float | None = None
+    evidence_delay_steps: int = 0
     failed: dict[Pair, int] = field(default_factory=dict)
     switches: list[SwitchingLandmark] = field(default_factory=list)
     remembered: EpisodeTrace | None = None

@@ -86,6 +86,7 @@ class Learner:
         # knowledge carried over from another run (from_knowledge); empty for a run from scratch
         self.prior_traces: list[EpisodeTrace] = []  # evidence of transitions only
         self.prior_dt_s = self.task.domain.dt_s  # their step time
+        self.prior_delay_steps = 0  # their plant's delay (their transitions' actions: the controls applied)
         self.model_check: float | None = None  # a carried-over model stands while this share of labels agree
         self.transferred_from: dict[str, Any] | None = None  # where carried-over knowledge came from
         # rebuilt, never saved
@@ -114,6 +115,7 @@ class Learner:
         learner.prior_traces = list(knowledge.evidence)
         if knowledge.evidence_dt_s is not None:
             learner.prior_dt_s = knowledge.evidence_dt_s
+        learner.prior_delay_steps = knowledge.evidence_delay_steps
         learner.transitions = TransitionTable(failed=dict(knowledge.failed))
         learner.memory.switches = list(knowledge.switches)
         learner.memory.remembered = knowledge.remembered
@@ -366,7 +368,7 @@ class Learner:
             trace = evidence[k]
             dt_s = self.prior_dt_s if k < len(self.prior_traces) else domain.dt_s
             applied = applied_controls(trace.controls, self.settings.execution.delay_steps if k >= len(
-                self.prior_traces) else 0, np.array([c.neutral for c in controls]))  # the action in force: applied
+                self.prior_traces) else self.prior_delay_steps, np.array([c.neutral for c in controls]))
             self.transitions.add_steps(abstract_trace(self.space, trace.observations, dt_s, applied, controls))
         self._abstracted = len(evidence)
 

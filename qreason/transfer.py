@@ -179,6 +179,7 @@ def transfer_learner(
         circular=source.circular,
         evidence=list(source.prior_traces) + list(source.traces),
         evidence_dt_s=source_task.domain.dt_s,
+        evidence_delay_steps=source.settings.execution.delay_steps,
         failed=dict(source.transitions.failed),
         switches=[dataclasses.replace(sw, tuner=sw.tuner.reopen(margin=settings.switch_margin), transferred=True)
                   for sw in source.switches],

@@ -121,3 +121,33 @@ def test_the_hold_samples_are_left_out_where_the_hold_s_control_was_applied():
     samples = Samples({"step": np.arange(1, 10, dtype=float), "F": np.zeros(9)})
     assert without_hold(samples, trace)["step"].tolist() == [1, 2, 3, 7, 8, 9]
     assert without_hold(samples, trace, delay_steps=2)["step"].tolist() == [1, 2, 3, 4, 5, 9]  # applied at 6, 7
+
+
+def test_a_transfer_abstracts_the_source_s_episodes_with_the_source_s_delay():
+    from dataclasses import replace
+
+    from qreason.domains import get_task
+    from qreason.learner import Learner, LearnerSettings
+    from qreason.transfer import transfer_learner
+
+    settings = LearnerSettings(seed=3)
+    settings = replace(settings, execution=replace(settings.execution, delay_steps=1))
+    source = Learner(get_task("cartpole", {"action_delay_steps": 1}), settings)
+    for _ in range(4):
+        source.run_episode()
+    meta = {"domain": "cartpole", "plant": {"action_delay_steps": 1}, "episodes": 4}
+    target = transfer_learner(meta, source.state(), get_task("cartpole"), LearnerSettings(seed=3), "source")
+    assert target.prior_delay_steps == 1 and target.settings.execution.delay_steps == 0
+    from qreason.abstraction import abstract_trace
+    from qreason.transitions import TransitionTable
+
+    controls = list(target.task.domain.controls)
+    by_delay = {}
+    for d in (0, 1):
+        table = TransitionTable()
+        for trace in source.traces:
+            table.add_steps(abstract_trace(target.space, trace.observations, 0.02,
+                                           applied_controls(trace.controls, d, np.zeros(1)), controls))
+        by_delay[d] = table.observed
+    assert by_delay[0] != by_delay[1]
+    assert target.transitions.observed == by_delay[1]  # the actions the source's plant applied
