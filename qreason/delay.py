@@ -14,8 +14,7 @@ past it). So:
   (:class:`DelayPredictor`, with the reachable-acceleration fields of the planned chains:
   ``a ~ b0 + b1 u`` per bin, ``u`` the first control). The plan's bang-bang steps, and progress
   along the plan, are judged on the observation itself (the switching landmark's tuning absorbs
-  their lag). Not yet delay-aware: the wall guard's stopping lines and the actions of a
-  transferred source's transitions.
+  their lag). Not yet delay-aware: the wall guard's stopping lines (a track with a delay).
 
 With ``d = 0`` nothing here changes anything. Where the description does not give the delay, it
 can be estimated from the experiments (:func:`qreason.experiment.estimate_delay`,
