@@ -265,7 +265,9 @@ def solve_from(
     """Solve the swing-up optimal-control problem from one initial guess.
 
     :param guess: the initial guess (its shapes must match ``params.episode_steps``).
-    :param params: the plant.
+    :param params: the plant: its ``action_delay_steps`` fixes the first forces applied at zero
+        (the delay line's idle output); its noise fields do not enter (the noise-free plant's
+        optimum bounds the noisy one).
     :param pole: a simulator of ``params`` to reuse (its RK4 step links the shooting nodes).
     :param tol: IPOPT's convergence tolerance.
     :param max_iter: IPOPT's iteration limit.
@@ -289,6 +291,9 @@ def solve_from(
     opti.subject_to(z[:, 0] == pole.reset_state())
     opti.subject_to(z[:, 1:] == pole.rk4_function.map(steps)(z[:, :-1], u))
     opti.subject_to(opti.bounded(-params.force_limit_n, u, params.force_limit_n))
+    delay = int(params.action_delay_steps)
+    if delay > 0:  # u is the force applied: the first `delay` steps apply the idle line's zero force
+        opti.subject_to(u[0, : min(delay, steps)] == 0)
     opti.subject_to(opti.bounded(-params.max_speed_rad_s, z[3, 1:], params.max_speed_rad_s))
     track = params.track_half_length_m
     if track is not None:

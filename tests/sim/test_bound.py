@@ -201,3 +201,13 @@ def test_bound_takes_the_track_and_end_condition_from_a_domain(capsys):
         assert main(["bound", *argv, "--out", "/nonexistent/never"]) == 2
         err = capsys.readouterr().err.strip()
         assert len(err.splitlines()) == 1 and message in err
+
+
+def test_a_delayed_plant_s_bound_applies_no_force_until_the_first_command_arrives(paper_bound):
+    """With a delay of d steps the first d forces applied are the idle line's zeros; the best
+    commands are the undelayed optimum shifted, so the bound is at most the undelayed one."""
+    params = CartPoleParams(action_delay_steps=2)
+    result = optimal_bound(params, guesses=[cosine_ramp_guess(params, 1.5)])
+    assert result.forces_n[:2].tolist() == [0.0, 0.0] and abs(result.forces_n[2]) > 1.0
+    assert result.bound <= paper_bound.bound and result.bound > paper_bound.bound - 0.1
+    assert result.replay_error < 1e-3
