@@ -232,3 +232,22 @@ def test_train_on_a_description_file_resumes_and_explains(tmp_path, capsys):
     assert resumed["episode_rewards"] == summary["episode_rewards"]
     assert main(["explain", str(full)]) == 0
     assert "theta_ddot = Q+(u)" in capsys.readouterr().out
+
+
+def test_derivative_names_are_free(tmp_path):
+    """A description naming the velocity and the acceleration as it likes (omega, alpha, not *_dot) learns as the
+    shipped one: the same rewards, the samples and chains under the new names."""
+    from qreason.domains import description_path
+    from qreason.learner import Learner
+
+    text = description_path("cartpole")[0].read_text(encoding="utf-8")
+    text = text.replace("theta_ddot", "alpha").replace("theta_dot", "omega")
+    text = text.replace('file = "cartpole-reference.json"', "")
+    path = tmp_path / "renamed.toml"
+    path.write_text(text, encoding="utf-8")
+    renamed, shipped = Learner(get_task(path), LearnerSettings(seed=2)), Learner(get_task("cartpole"),
+                                                                                  LearnerSettings(seed=2))
+    rewards = [[learner.run_episode().reward for _ in range(5)] for learner in (renamed, shipped)]
+    assert rewards[0] == rewards[1] and max(rewards[0][3:]) > -2.0  # balanced in a planned episode
+    assert [(c.velocity, c.acceleration) for c in renamed.chains()] == [("omega", "alpha")]
+    assert "alpha" in renamed.samples.names and "theta_ddot" not in renamed.samples.names
