@@ -177,7 +177,7 @@ class PlannedEpisode:
         if (self.explore_at is not None and self.trace.explored_at is None
                 and self.trace.failures[-1] == self.explore_at):
             log.info("exploring from step %d, where %s -> %s keeps failing", t, *self.explore_at)
-            self.trace.explored_at, self.exploring = t, True
+            self.trace.explored_at, self.trace.explored_from, self.exploring = t, self.explore_at, True
             self.plan, self.record, self.random_left = None, None, 0
             self._random_control(opposite=True)
             return

@@ -23,7 +23,7 @@ from qreason.phrasing import Phase, legend, phases
 from qreason.planner import Planner
 from qreason.plans import Plan, PlanStep
 from qreason.quantity import display_scale, display_unit
-from qreason.records import ExecutionSettings
+from qreason.records import EpisodeTrace, ExecutionSettings
 from qreason.statespace import StateSpace
 
 if TYPE_CHECKING:
@@ -49,6 +49,8 @@ class Explanation:
     :param goal: the goal state's name.
     :param holding: how the goal is held over several chains and which walls are kept off
         (:func:`holding_sentences`; empty for a one-chain domain).
+    :param explored: the episodes that explored from where the plans kept failing
+        (:mod:`qreason.exploration`), one sentence each.
     """
 
     model_text: str
@@ -63,6 +65,7 @@ class Explanation:
     legend: list[str] = field(default_factory=list)
     goal: str = ""
     holding: list[str] = field(default_factory=list)
+    explored: list[str] = field(default_factory=list)
 
     def to_dict(self) -> dict[str, Any]:
         """The explanation as plain data (``qreason explain --format json``; schema in the README)."""
@@ -82,6 +85,7 @@ class Explanation:
                         for state, p in sorted(self.returns.items())],
             "landmarks": list(self.landmarks),
             "holding": list(self.holding),
+            "explored": list(self.explored),
             "transferred": list(self.origin),
             "legend": list(self.legend),
         }
@@ -93,6 +97,8 @@ class Explanation:
             lines += ["", "Transferred:", *("  " + text for text in self.origin)]
         if self.landmarks:
             lines += ["", "Landmarks discovered while learning:", *("  " + text for text in self.landmarks)]
+        if self.explored:
+            lines += ["", "Explored where the plans kept failing:", *("  " + text for text in self.explored)]
         if self.path is not None:
             where = (f"episode {self.episode}, as executed" if self.episode is not None
                      else "the plan that worked, as the controller remembers it")
@@ -164,7 +170,20 @@ def explain(learner: Learner, depth: int | None = None) -> Explanation:
     explained = _explained(learner.model.to_text(), path, episode, chosen, landmarks, _origin(learner),
                            learner.space, domain, learner.execution, learner.planner(), depth)
     explained.holding = holding_sentences(learner.linear_hold, Guard.of(learner.task, learner.traces), domain)
+    explained.explored = explored_sentences(learner.traces, domain.dt_s)
     return explained
+
+
+def explored_sentences(traces: list[EpisodeTrace], dt_s: float) -> list[str]:
+    """One sentence per episode that explored from where the plans kept failing (:mod:`qreason.exploration`)."""
+    out = []
+    for episode, trace in enumerate(traces, 1):
+        pair, step = getattr(trace, "explored_from", None), trace.explored_at
+        if pair is not None and step is not None:
+            out.append(f"episode {episode}: {pair[0]} -> {pair[1]} had failed in each of the planned episodes "
+                       f"before; from step {step} ({step * dt_s:g} s) on, random controls at their limits "
+                       "until the goal")
+    return out
 
 
 def holding_sentences(hold: LinearHold | None, guard: Guard, domain: Domain) -> list[str]:

@@ -242,6 +242,7 @@ class EpisodeTrace:
         (``None``: no step did); the acceleration field leaves those samples out.
     :param explored_at: the control step from which a planned episode explored (random controls
         from where its plans kept failing, :mod:`qreason.exploration`); ``None``: it did not.
+    :param explored_from: the plan step whose failure it explored from.
     :param readings: ``(T + 1, k)`` the sensors' raw readings where a state estimator turned them into
         ``observations`` (:mod:`qreason.estimator`); ``None``: the observations are the readings.
     """
@@ -256,6 +257,7 @@ class EpisodeTrace:
     true_observations: np.ndarray | None = None
     held: np.ndarray | None = None
     explored_at: int | None = None
+    explored_from: Pair | None = None
     readings: np.ndarray | None = None
 
     def end_at(self, steps: int) -> None:

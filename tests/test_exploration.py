@@ -79,3 +79,11 @@ def test_exploration_is_counted_in_the_run_folder(tmp_path):
     learner = _run(168, 7)
     summary = summary_of(learner, 0.0, {})
     assert summary["explorations"] == 1 and summary["explored_episodes"] == [6]
+    from qreason.explain import explain
+
+    explained = explain(learner)
+    pair = learner.traces[5].explored_from
+    assert pair is not None and pair in learner.traces[4].failures and pair in learner.traces[3].failures
+    assert explained.explored == [explained.explored[0]] and explained.explored[0].startswith(
+        f"episode 6: {pair[0]} -> {pair[1]} had failed")
+    assert "Explored where the plans kept failing:" in explained.text()

@@ -55,8 +55,9 @@ def test_explain_json_has_the_documented_keys(tmp_path, capsys):
     assert main(["explain", str(out), "--format", "json"]) == 0
     doc = json.loads(capsys.readouterr().out)
     assert set(doc) == {"model", "goal", "episode", "plan", "phases", "chosen", "returns", "landmarks",
-                        "holding", "transferred", "legend"}
+                        "holding", "explored", "transferred", "legend"}
     assert doc["holding"] == []  # one chain: no regulator, no wall
+    assert doc["explored"] == []  # seed 0 is not trapped
     assert doc["goal"] == "0/zero" and doc["plan"]["states"][-1] == "0/zero"
     assert doc["phases"] and all(set(p) == {"action", "controls", "until", "states", "assumed"} for p in doc["phases"])
     assert doc["phases"][-1]["states"][-1] == "0/zero" and "(the goal)" in doc["phases"][-1]["until"]
