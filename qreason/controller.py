@@ -110,10 +110,14 @@ class Controller:
         if not self.settings.sensor_noise:
             return x
         if first or env not in self._estimators:
-            self._estimators[env] = StateEstimator.for_task(self.task, dict(self.settings.sensor_noise),
-                                                            chains(self.task, self.knowledge["circular"]))
+            self._estimators[env] = self._new_estimator()
             return self._estimators[env].reset(x)
         return self._estimators[env].update(x)
+
+    def _new_estimator(self) -> StateEstimator:
+        """A fresh state estimator of the learned chains, from the settings' sensor noise."""
+        return StateEstimator.for_task(self.task, dict(self.settings.sensor_noise),
+                                       chains(self.task, self.knowledge["circular"]))
 
     # -- making one ----------------------------------------------------------------------------
     @classmethod
@@ -254,8 +258,7 @@ class Controller:
         rng = rng if rng is not None else self.rng
         plant = plant if plant is not None else self.task.make_plant()
         if self.settings.sensor_noise:  # seen through the state estimator, as in training
-            plant = EstimatingPlant(plant, StateEstimator.for_task(self.task, dict(self.settings.sensor_noise),
-                                                                   chains(self.task, self.knowledge["circular"])))
+            plant = EstimatingPlant(plant, self._new_estimator())
         trace = self._episode(rng, deterministic, plant).run()
         task = self.task
         result = EvaluatedEpisode(

@@ -319,7 +319,8 @@ class PlannedEpisode:
             self.u = np.array([held[c.name] for c in controls])
         elif goal is not None:
             names = [c.name for c in controls]
-            values = dict(zip(self.names, obs.tolist(), strict=True))
+            if ahead is not obs:  # the plan's steps act on the observation itself
+                values = dict(zip(self.names, obs.tolist(), strict=True))
             decision = self.executor.decide(values, goal, _constraint_signs(self.model, values),
                                             dict(zip(names, self.u.tolist(), strict=True)))
             self.u = np.array([decision.controls[name] for name in names])

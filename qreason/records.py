@@ -142,7 +142,7 @@ class LearnerSettings:
         (:func:`~qreason.experiment.estimate_delay`) and use it as ``execution.delay_steps``.
     :param explore_after: a planned episode explores from where the plans fail (random controls,
         :mod:`qreason.exploration`) once this many planned episodes in a row have failed to
-        succeed, each first failing at the same step (0: never).
+        succeed and one step failed in each of them (0: never).
     :param alternate_experiments: an experimentation episode whose random schedule would start
         pushing the same way as the previous one's is mirrored about the neutral control (as
         likely, and it starts the other way). Random schedules drawn independently start the

@@ -46,7 +46,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="experiments are fresh random schedules; by default one that would start pushing the "
                    "same way as the previous experiment is mirrored")
     p.add_argument("--explore-after", type=int, default=2, metavar="N",
-                   help="when N planned episodes in a row fail to succeed, each first failing at the same step, "
+                   help="when N planned episodes in a row fail to succeed and one step failed in each of them, "
                    "the next one explores: random controls from where that step fails (2; 0: never)")
     p.add_argument("--sensor-noise", default=None, metavar="VAR=SD,...",
                    help="the sensors' noise, standard deviations in internal units (e.g. theta=0.0175,theta_dot=0.05): "
@@ -130,18 +130,9 @@ def _settings(args: argparse.Namespace):
 
 def _sensor_noise(text: str | None) -> tuple[tuple[str, float], ...]:
     """``--sensor-noise theta=0.0175,theta_dot=0.05`` as ``LearnerSettings.sensor_noise`` pairs (empty: none)."""
-    out: dict[str, float] = {}
-    for part in (text or "").split(","):
-        if not part.strip():
-            continue
-        name, sep, value = part.partition("=")
-        try:
-            out[name.strip()] = float(value)
-        except ValueError:
-            sep = ""
-        if not sep or not name.strip():
-            raise InputError(f"--sensor-noise takes VAR=SD pairs separated by commas, got {part.strip()!r}")
-    return tuple(sorted(out.items()))
+    from qreason.domains import parse_plant
+
+    return tuple(sorted((name, float(sd)) for name, sd in parse_plant(text, "--sensor-noise").items()))
 
 
 def run(args: argparse.Namespace) -> int:

@@ -47,10 +47,12 @@ def shipped_path(name: str) -> Path:
     return found[name]
 
 
-def parse_plant(text: str | None) -> dict[str, float | int]:
+def parse_plant(text: str | None, option: str = "--plant") -> dict[str, float | int]:
     """``"pole_length_m=2,force_noise_n=20"`` as plant keyword arguments (whole numbers written
     without a point are ``int``, the rest ``float``; the plant converts and checks them).
 
+    :param option: the command-line option the text came from (named in the errors; the same
+        ``NAME=NUMBER,...`` form serves ``--sensor-noise``).
     :raises InputError: a pair that is not ``FIELD=VALUE`` with a number.
     """
     if not text:
@@ -59,11 +61,11 @@ def parse_plant(text: str | None) -> dict[str, float | int]:
     for part in filter(None, (p.strip() for p in text.split(","))):
         key, sep, value = (x.strip() for x in part.partition("="))
         if not sep or not _KEY.match(key):
-            raise InputError(f"--plant: {part!r} is not FIELD=VALUE (e.g. pole_length_m=2)")
+            raise InputError(f"{option}: {part!r} is not FIELD=VALUE (e.g. pole_length_m=2)")
         try:
             out[key] = int(value) if _INTEGER.match(value) else float(value)
         except ValueError as exc:
-            raise InputError(f"--plant: {key} needs a number, got {value!r}") from exc
+            raise InputError(f"{option}: {key} needs a number, got {value!r}") from exc
     return out
 
 

@@ -209,3 +209,12 @@ def test_delay_steps_takes_a_whole_number_or_auto(tmp_path, capsys):
         err = capsys.readouterr().err.strip()
         assert err.count("\n") == 0 and "--delay-steps takes a whole number" in err
     assert not (tmp_path / "r").exists()
+
+
+def test_sensor_noise_takes_name_number_pairs(tmp_path, capsys):
+    for bad, words in (("theta=abc", "--sensor-noise: theta needs a number"), ("theta", "is not FIELD=VALUE"),
+                       ("theta=-1", "positive"), ("x=0.1", "not a variable of the domain")):
+        assert main(["train", "--episodes", "4", "--sensor-noise", bad, "--out", str(tmp_path / "r")]) == 2
+        err = capsys.readouterr().err.strip()
+        assert err.count("\n") == 0 and words in err, err
+    assert not (tmp_path / "r").exists()
