@@ -16,6 +16,7 @@ import numpy as np
 
 from qreason.domain import ControlVariable, Domain
 from qreason.errors import InputError
+from qreason.goal import goal_states
 from qreason.records import EpisodeTrace
 from qreason.statespace import StateSpace, as_trace
 from qreason.transitions import Action
@@ -157,7 +158,7 @@ def executed_path(
     :returns: the states and the qualitative action in force on each step, or ``None`` when the
         episode never reached the goal.
     """
-    goal = space.locate([domain.goal[n] for n in domain.names]).name
+    goals = goal_states(space, domain)
     steps = abstract_trace(space, trace.observations, domain.dt_s, trace.controls, list(domain.controls))
     if not steps:
         return None
@@ -172,6 +173,6 @@ def executed_path(
         else:
             states.append(dst)
             actions.append(str(action))
-        if dst == goal:
+        if dst in goals:
             return states, actions
     return None

@@ -99,8 +99,10 @@ class Domain:
     :param derivatives: ``(x, y)`` pairs meaning ``x' = y``; ``y`` need not be observed.
     :param controls: the control variables.
     :param initial: variable -> initial value (observed variables only).
-    :param goal: variable -> goal value (observed variables only).
+    :param goal: variable -> goal value (observed variables only; a variable left out is free).
     :param dt_s: the time between two observations in seconds.
+    :param reach: variable -> ``(lowest, highest)``: the goal is to enter this region (a *reach*
+        goal, :mod:`qreason.goal`; either bound may be infinite) instead of holding ``goal``.
     """
 
     variables: tuple[Variable, ...]
@@ -109,12 +111,19 @@ class Domain:
     initial: Mapping[str, float] = field(default_factory=dict)
     goal: Mapping[str, float] = field(default_factory=dict)
     dt_s: float = 0.02
+    reach: Mapping[str, tuple[float, float]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         names = [v.name for v in self.variables]
         if len(set(names)) != len(names):
             raise InputError(f"domain: variable names must be unique, got {names}")
-        for which, values in (("initial", self.initial), ("goal", self.goal)):
+        if self.reach and self.goal:
+            raise InputError("domain: a goal is either held values or a region to reach, not both")
+        for name, (low, high) in self.reach.items():
+            if not low < high or (math.isinf(low) and math.isinf(high)):
+                raise InputError(f"domain: the reach region of {name} needs low < high, one of them finite, "
+                                 f"got [{low}, {high}]")
+        for which, values in (("initial", self.initial), ("goal", self.goal), ("reach", self.reach)):
             unknown = sorted(set(values) - set(names))
             if unknown:
                 raise InputError(f"domain: {which} values name unknown variables {unknown}; known: {names}")

@@ -52,9 +52,11 @@ Schema (numbers may be written as constant expressions: ``"-pi"``, ``"radians(2)
     # from = "values"  with  values = { theta = "-pi", theta_dot = 0.0 }  (a fixed start)
 
     [goal]
-    kind = "held"                  # reach the goal values and hold them (the only kind so far)
-    values = { theta = 0.0, theta_dot = 0.0 }   # every variable (goals that leave one free: not yet)
+    kind = "held"                  # reach the goal values and hold them
+    values = { theta = 0.0, theta_dot = 0.0 }   # a variable left out is free
     hold_exit = { theta = "radians(15)", theta_dot = 2.0 }   # hysteresis: re-plan beyond it
+    # or: kind = "reach" with region = { x = [0.45, inf] }: enter the region (others free); the
+    # episode succeeds and ends there, and [success] takes no last_s or tolerance (qreason.goalfile)
 
     [success]                      # an episode succeeds when over its last `last_s` seconds
     last_s = 2.5                   # every listed variable stays within its tolerance of the goal
@@ -103,31 +105,14 @@ from qreason.description import REF, DescribedTask, DomainDescription, domain_se
 from qreason.domain import ControlVariable, Domain, Variable
 from qreason.errors import InputError
 from qreason.expression import Expression, number
+from qreason.goalfile import check_keys, parse_goal, table, variable_values
 from qreason.io import decode_utf8
 from qreason.records import ExecutionSettings, LearnerSettings
-from qreason.task import TERMINATIONS
 
 _TOPOLOGIES = ("circular", "bounded", "unbounded")
 
 __all__ = ["parse_description", "description_from_text", "load_description", "load_task", "DescribedTask",
            "DomainDescription", "domain_settings"]
-
-
-def _table(data: Mapping[str, Any], key: str, where: str, required: bool = False) -> dict[str, Any]:
-    value = data.get(key)
-    if value is None:
-        if required:
-            raise InputError(f"{where}{key}: missing; see the schema in qreason.domainfile")
-        return {}
-    if not isinstance(value, dict):
-        raise InputError(f"{where}{key}: expected a table, got {value!r}")
-    return value
-
-
-def _check_keys(data: Mapping[str, Any], allowed: Sequence[str], where: str) -> None:
-    unknown = sorted(set(data) - set(allowed))
-    if unknown:
-        raise InputError(f"{where}{unknown[0]}: unknown field; known: {', '.join(allowed)}")
 
 
 def _names(value: Any, where: str, known: Sequence[str]) -> tuple[str, ...]:
@@ -143,7 +128,7 @@ def _variable(i: int, raw: Any) -> tuple[Variable, str | None, str | None, float
     where = f"variables[{i}]."
     if not isinstance(raw, dict):
         raise InputError(f"variables[{i}]: expected a table, got {raw!r}")
-    _check_keys(raw, ("name", "unit", "observe", "topology", "low", "high", "band", "derivative", "speed_limit"),
+    check_keys(raw, ("name", "unit", "observe", "topology", "low", "high", "band", "derivative", "speed_limit"),
                 where)
     name = raw.get("name")
     if not isinstance(name, str) or not name.isidentifier():
@@ -183,7 +168,7 @@ def parse_description(data: Mapping[str, Any], source: str | None = None) -> Dom
     :param source: the file it came from.
     :raises InputError: the first problem, naming the field.
     """
-    _check_keys(data, ("name", "description", "dt_s", "episode_steps", "plant", "variables", "controls", "induce",
+    check_keys(data, ("name", "description", "dt_s", "episode_steps", "plant", "variables", "controls", "induce",
                        "experiment", "initial", "goal", "success", "learner", "execution", "reference"), "")
     name = data.get("name")
     if not isinstance(name, str) or not re.fullmatch(r"[\w-]+", name):
@@ -196,8 +181,8 @@ def parse_description(data: Mapping[str, Any], source: str | None = None) -> Dom
     steps = data.get("episode_steps", None)
     if not isinstance(steps, int) or isinstance(steps, bool) or not 2 <= steps <= MAX_EPISODE_STEPS:
         raise InputError(f"episode_steps: expected a whole number from 2 to {MAX_EPISODE_STEPS:,}, got {steps!r}")
-    induce = _table(data, "induce", "", required=True)
-    _check_keys(induce, ("dependents", "conditional"), "induce.")
+    induce = table(data, "induce", "", required=True)
+    check_keys(induce, ("dependents", "conditional"), "induce.")
     dependents = induce.get("dependents")
     if not isinstance(dependents, list) or not dependents or not all(isinstance(d, str) for d in dependents):
         raise InputError(f"induce.dependents: expected a non-empty list of names, got {dependents!r}")
@@ -226,54 +211,29 @@ def parse_description(data: Mapping[str, Any], source: str | None = None) -> Dom
             raise InputError(f"induce.dependents: {d!r} is no variable's derivative (variables[i].derivative)")
     conditional = _names(induce.get("conditional", names), "induce.conditional", names)
     observe = None
-    if any(p[2] is not None for p in parsed) or "gymnasium" in _table(data, "plant", ""):
+    if any(p[2] is not None for p in parsed) or "gymnasium" in table(data, "plant", ""):
         observe = tuple(Expression(p[2] if p[2] is not None else f"obs[{i}]", f"variables[{i}].observe")
                         for i, p in enumerate(parsed))
     controls = _controls(data.get("controls"))
-    initial = _initial(_table(data, "initial", "", required=True), variables)
-    goal_t = _table(data, "goal", "", required=True)
-    _check_keys(goal_t, ("kind", "values", "hold_exit"), "goal.")
-    if goal_t.get("kind", "held") != "held":
-        raise InputError(f"goal.kind: only 'held' goals are supported, got {goal_t.get('kind')!r}")
-    goal = _values(goal_t.get("values"), "goal.values", variables)
-    if not goal:
-        raise InputError("goal.values: name at least one variable's goal value")
-    free = [v.name for v in variables if v.name not in goal]
-    if free:  # the planner's goal is one qualitative state: every variable needs its value
-        raise InputError(f"goal.values: {', '.join(free)} has no goal value; goals that leave variables free are "
-                         "not supported yet, give every variable a value")
-    hold_exit = _values(goal_t.get("hold_exit", {}), "goal.hold_exit", variables, positive=True)
-    success = _table(data, "success", "", required=True)
-    _check_keys(success, ("last_s", "tolerance", "terminated", "terminated_step_reward"), "success.")
-    termination = success.get("terminated", "failure")
-    if termination not in TERMINATIONS:
-        raise InputError(f"success.terminated: expected one of {', '.join(TERMINATIONS)}, got {termination!r}")
-    step_reward = (number(success["terminated_step_reward"], "success.terminated_step_reward")
-                   if "terminated_step_reward" in success else None)
-    last_s = number(success.get("last_s", dt_s * steps / 3), "success.last_s")
-    success_steps = int(round(last_s / dt_s))
-    if not 1 <= success_steps <= steps:
-        raise InputError(f"success.last_s: {last_s} s must cover 1..{steps} steps of {dt_s} s")
-    tolerance = _values(success.get("tolerance", {}), "success.tolerance", variables, positive=True)
-    for key in tolerance:
-        if key not in goal:
-            raise InputError(f"success.tolerance.{key}: {key} has no goal value")
-    experiment = _table(data, "experiment", "")
-    _check_keys(experiment, ("hold_s",), "experiment.")
+    initial = _initial(table(data, "initial", "", required=True), variables)
+    spec = parse_goal(table(data, "goal", "", required=True), table(data, "success", ""), variables, dt_s, steps)
+    experiment = table(data, "experiment", "")
+    check_keys(experiment, ("hold_s",), "experiment.")
     hold = experiment.get("hold_s", [dt_s, 25 * dt_s])
     if not (isinstance(hold, list) and len(hold) == 2):
         raise InputError(f"experiment.hold_s: expected [shortest, longest] in seconds, got {hold!r}")
     hold_s = (number(hold[0], "experiment.hold_s[0]"), number(hold[1], "experiment.hold_s[1]"))
     if not 0 < hold_s[0] <= hold_s[1]:
         raise InputError(f"experiment.hold_s: need 0 < shortest <= longest, got {list(hold_s)}")
-    domain = Domain(variables, tuple(derivatives), controls, initial=initial, goal=goal, dt_s=dt_s)
-    plant = _plant(_table(data, "plant", "", required=True))
+    domain = Domain(variables, tuple(derivatives), controls, initial=initial, goal=spec.goal, dt_s=dt_s,
+                    reach=spec.reach)
+    plant = _plant(table(data, "plant", "", required=True))
     task_fields = {
         "name": name, "dependents": tuple(dependents), "conditional": conditional,
         "speed_limits": {p[0].name: p[3] for p in parsed if p[3] is not None}, "episode_steps": steps,
-        "experiment_hold_s": hold_s, "hold_exit": hold_exit, "success_steps": success_steps,
-        "success_tolerance": tolerance, "measure_wrapped": tuple(p[0].name for p in parsed if p[4] == "circular"),
-        "termination": termination, "terminated_step_reward": step_reward,
+        "experiment_hold_s": hold_s, "hold_exit": spec.hold_exit, "success_steps": spec.success_steps,
+        "success_tolerance": spec.tolerance, "measure_wrapped": tuple(p[0].name for p in parsed if p[4] == "circular"),
+        "termination": spec.termination, "terminated_step_reward": spec.step_reward,
     }
     summary = data.get("description", "")
     if not isinstance(summary, str):
@@ -284,11 +244,11 @@ def parse_description(data: Mapping[str, Any], source: str | None = None) -> Dom
 
 def _reference(data: Mapping[str, Any], source: str | None) -> str | None:
     """``[reference] file``: a reference trajectory's path, relative to the description's folder."""
-    table = _table(data, "reference", "")
-    _check_keys(table, ("file",), "reference.")
-    if not table:
+    ref = table(data, "reference", "")
+    check_keys(ref, ("file",), "reference.")
+    if not ref:
         return None
-    file = table.get("file")
+    file = ref.get("file")
     if not isinstance(file, str) or not file.endswith(".json"):
         raise InputError(f"reference.file: expected the name of a reference .json file (`qreason bound --out DIR` "
                          f"writes DIR/reference.json), got {file!r}")
@@ -303,7 +263,7 @@ def _controls(raw: Any) -> tuple[ControlVariable, ...]:
         where = f"controls[{i}]."
         if not isinstance(c, dict):
             raise InputError(f"controls[{i}]: expected a table, got {c!r}")
-        _check_keys(c, ("name", "unit", "low", "high", "neutral", "deadband"), where)
+        check_keys(c, ("name", "unit", "low", "high", "neutral", "deadband"), where)
         if not isinstance(c.get("name"), str) or not c["name"].isidentifier():
             raise InputError(f"{where}name: expected a name like u, got {c.get('name')!r}")
         for key in ("low", "high"):
@@ -320,38 +280,20 @@ def _controls(raw: Any) -> tuple[ControlVariable, ...]:
     return tuple(out)
 
 
-def _values(raw: Any, where: str, variables: Sequence[Variable], positive: bool = False) -> dict[str, float]:
-    if not isinstance(raw, dict):
-        raise InputError(f"{where}: expected a table of variable = value, got {raw!r}")
-    by_name = {v.name: v for v in variables}
-    out = {}
-    for key, value in raw.items():
-        if key not in by_name:
-            raise InputError(f"{where}.{key}: unknown variable; known: {', '.join(by_name)}")
-        x = number(value, f"{where}.{key}")
-        var = by_name[key]
-        if positive and x <= 0:
-            raise InputError(f"{where}.{key}: must be > 0, got {x}")
-        if not positive and ((var.low is not None and x < var.low) or (var.high is not None and x > var.high)):
-            raise InputError(f"{where}.{key}: {x:g} lies outside the range [{var.low:g}, {var.high:g}] of {key}")
-        out[key] = x
-    return out
-
-
 def _initial(raw: Mapping[str, Any], variables: Sequence[Variable]) -> dict[str, float]:
-    _check_keys(raw, ("from", "values"), "initial.")
+    check_keys(raw, ("from", "values"), "initial.")
     kind = raw.get("from")
     if kind == "observation":
         if "values" in raw:
             raise InputError("initial.values: give no values when the start is from the first observation")
         return {}
     if kind == "values":
-        return _values(raw.get("values"), "initial.values", variables)
+        return variable_values(raw.get("values"), "initial.values", variables)
     raise InputError(f"initial.from: expected 'observation' or 'values', got {kind!r}")
 
 
 def _plant(raw: Mapping[str, Any]) -> dict[str, Any]:
-    _check_keys(raw, ("gymnasium", "factory", "kwargs", "render"), "plant.")
+    check_keys(raw, ("gymnasium", "factory", "kwargs", "render"), "plant.")
     if ("gymnasium" in raw) == ("factory" in raw):
         raise InputError("plant: give exactly one of gymnasium = 'Env-v0' and factory = 'module:callable'")
     if "gymnasium" in raw and not isinstance(raw["gymnasium"], str):
@@ -368,13 +310,13 @@ def _plant(raw: Mapping[str, Any]) -> dict[str, Any]:
 def _settings(data: Mapping[str, Any]) -> dict[str, dict[str, Any]]:
     out: dict[str, dict[str, Any]] = {}
     for key, cls in (("learner", LearnerSettings), ("execution", ExecutionSettings)):
-        table = _table(data, key, "")
+        given = table(data, key, "")
         fields = {f.name: f.type if isinstance(f.type, str) else getattr(f.type, "__name__", str(f.type))
                   for f in dataclasses.fields(cls) if f.name not in ("seed", "execution", "rules_dir")}
-        _check_keys(table, list(fields), key + ".")
-        for name, value in table.items():
+        check_keys(given, list(fields), key + ".")
+        for name, value in given.items():
             _check_type(value, fields[name], f"{key}.{name}")
-        out[key] = dict(table)
+        out[key] = dict(given)
     try:
         domain_settings(DescribedTask("probe", Domain((Variable("x"),)), no_plant, (), (), settings=out),
                         LearnerSettings())

@@ -30,14 +30,15 @@ from qreason.abstraction import abstract_trace
 from qreason.delay import DelayPredictor
 from qreason.errors import NoPlanError
 from qreason.executor import Executor, StepGoal
+from qreason.goal import goal_states, in_region
 from qreason.guard import Guard
 from qreason.linearhold import LinearHold
 from qreason.model import QualitativeModel
 from qreason.plans import Plan, PlanStep, choose_plan
-from qreason.records import EpisodeTrace, ExecutionSettings, Pair, PlanRecord
+from qreason.records import EpisodeTrace, ExecutionSettings, Goal, Pair, PlanRecord
 from qreason.samples import wrap_float
 from qreason.statespace import QualitativeState, StateSpace
-from qreason.targets import creeping_transitions, goal_hold, step_goal
+from qreason.targets import creeping_transitions, goal_hold, region_goal, step_goal
 from qreason.task import Plant, Task, terminated, true_observation
 
 __all__ = ["PlanSource", "PlannedEpisode", "run_planned_episode", "choose_by"]
@@ -47,7 +48,7 @@ log = logging.getLogger(__name__)
 class PlanSource(Protocol):
     """What the episode asks for plans: a :class:`~qreason.planner.Planner`, or a cache in front of one."""
 
-    def plans(self, init: str, goal: str, depth: int, *, barred: Iterable[Pair] = ()) -> list[Plan]:
+    def plans(self, init: str, goal: Goal, depth: int, *, barred: Iterable[Pair] = ()) -> list[Plan]:
         """Every plan from ``init`` to ``goal`` of 1..``depth`` steps avoiding ``barred``, canonically sorted."""
         ...
 
@@ -104,7 +105,13 @@ class PlannedEpisode:
         self.preferred = list(preferred) if preferred else None
         domain = task.domain
         self.names = domain.names
-        self.goal_name = space.locate([domain.goal[n] for n in self.names]).name
+        self.reach = bool(domain.reach)  # a region to enter (the episode ends there), not a state to hold
+        self.goal_states = goal_states(space, domain)
+        # the planner's goal: the one goal state of a held goal over every variable, else the set
+        self.goal_name: str | frozenset[str] = (next(iter(self.goal_states)) if len(self.goal_states) == 1
+                                                and not self.reach else self.goal_states)
+        self.arrived = False  # a reach goal's state entered, its region not yet: the last step's targets stay
+        self.last_goal: StepGoal | None = None
         self.hold = goal_hold(task, space.planned)  # what the executor aims at in the goal: the planned variables
         self.linear_hold = linear_hold
         bands = {v.name: v.band for v in domain.variables}
@@ -114,7 +121,7 @@ class PlannedEpisode:
         self.hold_integral = 0.0  # the integral of the held position's error over the hold so far
         self.held_now = False  # whether the last control came from the smooth hold
         self.capture = settings.capture and bool(task.hold_exit)
-        self.hold_band = [(self.names.index(n), domain.goal[n], limit, _period(space, n))
+        self.hold_band = [(self.names.index(n), domain.goal[n], limit, space.period_of(n))
                           for n, limit in task.hold_exit.items()]  # (column, goal, limit, period or 0)
         self.creeping = creeping_transitions(space) if settings.bar_creeping else set()
         assert settings.stuck_s is not None
@@ -141,8 +148,11 @@ class PlannedEpisode:
     def new_plan(self, current: str, t: int) -> None:
         """Plan from ``current`` at step ``t`` (the goal itself: hold it; no plan: none in force)."""
         self.plan, self.record, self.idx, self.entered = None, None, 0, t
-        if current == self.goal_name:
-            self.holding = True
+        if current in self.goal_states:
+            if self.reach:
+                self.arrived = True
+            else:
+                self.holding = True
             return
         preferred = self.preferred
         if t == 0 and preferred and preferred[0] == current and len(preferred) > 1:
@@ -205,14 +215,20 @@ class PlannedEpisode:
     def _reached_goal(self, reached: int) -> None:
         assert self.record is not None
         self.record.outcome, self.record.reached = "goal", reached
-        self.plan, self.holding = None, True
+        if self.reach:  # on until the region itself is entered, aiming as the last step did
+            self.plan, self.arrived = None, True
+        else:
+            self.plan, self.holding = None, True
 
     def _advance(self, state: str, nxt: np.ndarray, t: int) -> None:
         """Compare one state the system passed with the plan in force."""
         plan = self.plan
         if self.holding or plan is None:
-            if state == self.goal_name and not self.holding:
-                self.holding = True
+            if state in self.goal_states and not self.holding:
+                if self.reach:
+                    self.arrived = True
+                else:
+                    self.holding = True
             return
         if state in plan.states[self.idx + 1 :]:  # the next state of the plan, or one further on
             self.idx, self.entered = plan.states.index(state, self.idx + 1), t + 1
@@ -222,8 +238,10 @@ class PlannedEpisode:
                 self._reached_goal(self.idx)
         elif state == plan.states[self.idx]:
             return
-        elif (plan.states[self.idx + 1] == self.goal_name and self.capture and self.in_hold_band(nxt)
-              and _moved_on(self.space, plan.states[self.idx], state)):
+        elif self.reach and state in self.goal_states:  # another of the region's states: reached
+            self._reached_goal(self.idx + 1)
+        elif (plan.states[self.idx + 1] in self.goal_states and self.capture and self.in_hold_band(nxt)
+              and self.space.moved_on(plan.states[self.idx], state)):
             # passed the goal state (too fast) but inside its hold band: reached; the hold brakes it back
             self._reached_goal(len(plan.states) - 1)
         else:
@@ -246,18 +264,20 @@ class PlannedEpisode:
         if self.holding:
             return self.hold
         if self.plan is None:
-            return None
-        if len(self.plan.states) - 1 - self.idx <= self.settings.lookahead:
+            return self.last_goal if self.arrived else None
+        if len(self.plan.states) - 1 - self.idx <= self.settings.lookahead and not self.reach:
             return self.hold
         pair = (self.plan.states[self.idx], self.plan.states[self.idx + 1])
         if pair not in self.goals:
-            self.goals[pair] = step_goal(self.space, *pair)
-        return self.goals[pair]
+            self.goals[pair] = (region_goal(self.space, self.task.domain.reach, pair[0])
+                                if self.reach and pair[1] in self.goal_states else step_goal(self.space, *pair))
+        self.last_goal = self.goals[pair]
+        return self.last_goal
 
     def _passed(self, obs: np.ndarray, nxt: np.ndarray, here: QualitativeState,
                 there: QualitativeState) -> list[str]:
         """The states passed from ``obs`` to ``nxt`` (a landmark skipped within the step interpolated)."""
-        if _adjacent(self.space, here, there):
+        if self.space.adjacent(here, there):
             return [there.name]
         passed = [dst for _, dst, _ in abstract_trace(self.space, np.vstack([obs, nxt]), self.task.domain.dt_s)]
         return passed or [there.name]
@@ -291,7 +311,7 @@ class PlannedEpisode:
             self.new_plan(self.current, t)
         if self.holding:
             self.exploring = False
-        if not self.holding and self.plan is None and self.random_left <= 0:
+        if not self.holding and self.plan is None and self.random_left <= 0 and not self.arrived:
             if self.exploring:
                 self._random_control()
             else:
@@ -346,6 +366,8 @@ class PlannedEpisode:
             for state in self._passed(self.obs, nxt, self.here, there):
                 self._advance(state, nxt, t)
             self.current, self.here = there.name, there
+            if self.arrived and there.name not in self.goal_states:  # fell back out: plan again
+                self.arrived = False
         if self.plan is not None and t + 1 - self.entered > self.stuck_steps:
             self._fail("stuck", self.current, nxt)
             self._after_failure(self.current, t + 1)
@@ -373,12 +395,20 @@ class PlannedEpisode:
             trace.controls[t], trace.rewards[t], trace.observations[t + 1] = u, reward, nxt
             if trace.true_observations is not None:
                 trace.true_observations[t + 1] = true_observation(plant)
+            if self.reach:  # the last step's states and progress, before the episode may end
+                self.observe(nxt)
             if terminated(plant):  # the plant ended the episode: nothing after it is observed
                 if self.record is not None and self.plan is not None:
                     self.record.outcome, self.record.reached = "terminated", self.idx
                 trace.end_at(t + 1)
                 return trace
-            self.observe(nxt)
+            if not self.reach:
+                self.observe(nxt)
+            elif in_region(self.task.domain.reach, self.names, nxt):  # entered: the goal reached, the episode ends
+                if self.record is not None and self.plan is not None:
+                    self.record.outcome, self.record.reached = "goal", len(self.plan.states) - 1
+                trace.end_at(t + 1, terminated=False)
+                return trace
         self.finish()
         return trace
 
@@ -410,21 +440,3 @@ def _constraint_signs(model: QualitativeModel, values: dict[str, float]) -> dict
     if region is None:
         return {}
     return {(c.dependent, c.action): c.sign for c in region.constraints}
-
-
-def _moved_on(space: StateSpace, src: str, dst: str) -> bool:
-    """Whether some position has a different value in ``dst`` than in ``src`` (not stopped short)."""
-    a, b = space.parse_state(src), space.parse_state(dst)
-    return any(x != y for name, x, y in zip(space.names, a.values, b.values, strict=True)
-               if space.derivative_of(name) in space.names)  # positions whose velocity is observed
-
-
-def _adjacent(space: StateSpace, a: QualitativeState, b: QualitativeState) -> bool:
-    """Whether every variable keeps its value or moves to a neighbouring one from ``a`` to ``b``."""
-    return all(x == y or y in qs.neighbours(x) for qs, x, y in zip(space.spaces, a.values, b.values, strict=True))
-
-
-def _period(space: StateSpace, name: str) -> float:
-    """The period of a circular variable (distances go the short way round), else 0."""
-    qs = space.space(name)
-    return float(qs.period) if qs.circular and qs.period else 0.0

@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING, Any
 from qreason.abstraction import executed_path
 from qreason.domain import Domain
 from qreason.errors import InputError
+from qreason.goal import goal_states
 from qreason.guard import Guard
 from qreason.learner import Learner
 from qreason.linearhold import LinearHold
@@ -216,16 +217,19 @@ def _explained(model_text: str, path: Plan | None, episode: int | None,
                space: StateSpace, domain: Domain, execution: ExecutionSettings, planner: Planner,
                depth: int) -> Explanation:
     """The explanation's common part: the ways back around the goal, the phases, the legend."""
-    goal_state = space.locate([domain.goal[n] for n in domain.names])
+    goals = goal_states(space, domain)
     returns: dict[str, Plan | None] = {}
-    around = [[v, *qs.neighbours(v)] for qs, v in zip(space.spaces, goal_state.values, strict=True)]
-    for values in itertools.product(*around):
-        name = "/".join(v.label for v in values)
-        if name == goal_state.name:
-            continue
-        plans = planner.plans(name, goal_state.name, depth)
-        returns[name] = plans[0] if plans else None
-    goal = goal_state.name
+    if len(goals) == 1 and not domain.reach:  # one goal state held: the ways back after an overshoot
+        goal = next(iter(goals))
+        around = [[v, *qs.neighbours(v)] for qs, v in zip(space.spaces, space.parse_state(goal).values, strict=True)]
+        for values in itertools.product(*around):
+            name = "/".join(v.label for v in values)
+            if name == goal:
+                continue
+            plans = planner.plans(name, goal, depth)
+            returns[name] = plans[0] if plans else None
+    else:  # a region (a reach goal, or variables left free): the path's last state is the goal it entered
+        goal = path.steps[-1].dst if path is not None and path.steps else ""
     return Explanation(
         model_text, path, episode, chosen, returns, landmarks, origin,
         phases=phases(path, space, domain, execution, goal) if path is not None else [],

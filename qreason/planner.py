@@ -37,7 +37,7 @@ from qreason.errors import InputError
 from qreason.facts import Assumed, Edge, Fact, Label, QValueF, Refuted, Rejected, VariableF, select
 from qreason.plans import Knowledge, Plan, PlanStep, Timing
 from qreason.programcheck import check_program_file, lex_check
-from qreason.records import Pair
+from qreason.records import Goal, Pair
 from qreason.rules import rule_files
 from qreason.timelimit import TimeLimit
 from qreason.transitions import TransitionTable
@@ -256,14 +256,14 @@ class Planner:
         some = ", ".join(sorted(self._states)[:6])
         raise InputError(f"unknown state {text!r}; the {len(self._states)} states are named like {some}, ...")
 
-    def knowledge(self, goal: str, barred: Iterable[Pair] = ()) -> Knowledge:
+    def knowledge(self, goal: Goal, barred: Iterable[Pair] = ()) -> Knowledge:
         """The usable transitions for a goal (with actions and assumed marks), rejected, refuted.
 
-        :param goal: the goal state's name.
+        :param goal: the goal state's name, or a set of them (a goal that leaves variables free).
         :param barred: transitions barred for this query (soft negative evidence).
         """
         self._ground(max(self._depth, 1))
-        goal, barred = self.resolve(goal), frozenset(barred)
+        goal, barred = self._resolve_goal(goal), frozenset(barred)
         known = self._cached(goal, barred, _ALL)
         if known is not None:
             return known
@@ -273,7 +273,14 @@ class Planner:
                 return self._read(model, goal, barred, _ALL)
         raise RuntimeError("the rules have no answer set without a query; check the edited rules")
 
-    def _cached(self, goal: str, barred: frozenset[Pair], wanted: tuple[str, ...]) -> Knowledge | None:
+    def _resolve_goal(self, goal: Goal) -> Goal:
+        """A goal's state name resolved, or a set of them (names no loaded state has are no goal)."""
+        if isinstance(goal, str):
+            return self.resolve(goal)
+        self._control()
+        return frozenset(g for g in goal if g in self._states)
+
+    def _cached(self, goal: Goal, barred: frozenset[Pair], wanted: tuple[str, ...]) -> Knowledge | None:
         if self._known is not None:
             key, read, known = self._known
             if key == (goal, barred, self._version) and set(wanted) <= set(read):
@@ -281,7 +288,7 @@ class Planner:
         return None
 
     def _read(
-        self, model: clingo.Model, goal: str, barred: frozenset[Pair], wanted: tuple[str, ...]
+        self, model: clingo.Model, goal: Goal, barred: frozenset[Pair], wanted: tuple[str, ...]
     ) -> Knowledge:
         """The knowledge atoms true in ``model`` (they do not depend on init or depth), cached."""
         true: dict[str, list[Any]] = {name: [] for name in _KNOWLEDGE}
@@ -318,24 +325,24 @@ class Planner:
             out = self._moves[sym] = (args[2].number, args[0].string, args[1].string)
         return out
 
-    def _set_query(self, init: str | None, goal: str, depth: int, barred: Iterable[Pair]) -> None:
+    def _set_query(self, init: str | None, goal: Goal, depth: int, barred: Iterable[Pair]) -> None:
         def sym(name: str, *args: str | int) -> clingo.Symbol:
             return clingo.Function(
                 name, [clingo.Number(a) if isinstance(a, int) else clingo.String(a) for a in args]
             )
 
         self._set_all("init", {sym("init", init)} if init is not None else set())
-        self._set_all("goal", {sym("goal", goal)})
+        self._set_all("goal", {sym("goal", g) for g in ([goal] if isinstance(goal, str) else goal)})
         self._set_all("bar", {sym("bar", s, t) for s, t in barred})
         self._set_all("query", {sym("query", depth)} if depth else set())
 
     def plans(
-        self, init: str, goal: str, depth: int, *, barred: Iterable[Pair] = (), max_plans: int | None = None
+        self, init: str, goal: Goal, depth: int, *, barred: Iterable[Pair] = (), max_plans: int | None = None
     ) -> list[Plan]:
         """Every plan from ``init`` to ``goal`` with 1..``depth`` steps, canonically sorted.
 
         :param init: the initial state's name (brackets optional).
-        :param goal: the goal state's name.
+        :param goal: the goal state's name, or a set of them: a plan ends at the first it enters.
         :param depth: the most steps a plan may take (>= 1); more than the states less one asks
             for nothing more (a simple path visits each state once) and is capped there, so a huge
             depth costs no grounding.
@@ -352,7 +359,7 @@ class Planner:
         grounded = self._ground_s
         self._ground(depth)
         start = time.perf_counter()
-        init, goal, barred = self.resolve(init), self.resolve(goal), frozenset(barred)
+        init, goal, barred = self.resolve(init), self._resolve_goal(goal), frozenset(barred)
         self._set_query(init, goal, depth, barred)
         known = self._cached(goal, barred, _PLAN)
         steps = None if known is None else self._plan_steps(known)
@@ -401,7 +408,7 @@ class CachedPlans:
         self.planner = planner
         self._answers: dict[tuple, list[Plan]] = {}
 
-    def plans(self, init: str, goal: str, depth: int, *, barred: Iterable[Pair] = ()) -> list[Plan]:
+    def plans(self, init: str, goal: Goal, depth: int, *, barred: Iterable[Pair] = ()) -> list[Plan]:
         """:meth:`Planner.plans`, from memory when asked the same before."""
         key = (init, goal, depth, tuple(sorted(barred)))
         if key not in self._answers:

@@ -24,11 +24,13 @@ from qreason.errors import InputError
 #: How a reached goal is held (:attr:`ExecutionSettings.hold`).
 HOLDS = ("smooth", "bang-bang")
 
-__all__ = ["HOLDS", "Pair", "TRANSITION_MODES", "ExecutionSettings", "LearnerSettings", "PlanRecord", "EpisodeTrace",
-           "EpisodeSummary"]
+__all__ = ["HOLDS", "Goal", "Pair", "TRANSITION_MODES", "ExecutionSettings", "LearnerSettings", "PlanRecord",
+           "EpisodeTrace", "EpisodeSummary"]
 
 #: A transition between two qualitative states, by their names: ``("-180/zero", "-180/pos")``.
 Pair = tuple[str, str]
+#: a planning goal: one qualitative state's name, or a set of them (a goal that leaves variables free)
+Goal = str | frozenset[str]
 
 #: The values of :attr:`LearnerSettings.transitions`.
 TRANSITION_MODES = ("hypotheses", "observed")
@@ -260,8 +262,11 @@ class EpisodeTrace:
     explored_from: Pair | None = None
     readings: np.ndarray | None = None
 
-    def end_at(self, steps: int) -> None:
-        """The plant terminated the episode after ``steps`` steps: keep only those."""
+    def end_at(self, steps: int, terminated: bool = True) -> None:
+        """The episode ended after ``steps`` steps: keep only those.
+
+        :param terminated: the plant ended it (``False``: the learner did, at a reach goal).
+        """
         self.controls, self.rewards = self.controls[:steps], self.rewards[:steps]
         self.observations = self.observations[: steps + 1]
         if self.true_observations is not None:
@@ -270,7 +275,7 @@ class EpisodeTrace:
             self.held = self.held[:steps]
         if self.readings is not None:
             self.readings = self.readings[: steps + 1]
-        self.terminated = True
+        self.terminated = terminated
 
     @property
     def measured(self) -> np.ndarray:

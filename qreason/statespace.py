@@ -114,6 +114,7 @@ class StateSpace:
         for var in domain.variables:
             marks = set(model.boundaries(var.name)) if model is not None else set()
             marks.update(v[var.name] for v in (domain.initial, domain.goal) if var.name in v)
+            marks.update(b for b in domain.reach.get(var.name, ()) if math.isfinite(b))  # a reach goal's thresholds
             if var.name not in planned:
                 spaces.append(QuantitySpace(var.name, var.unit, (), velocity=var.name in velocities, band=var.band))
                 continue
@@ -235,6 +236,21 @@ class StateSpace:
         if len(parts) != len(self.spaces):
             raise InputError(f"state {text!r} needs {len(self.spaces)} parts ({'/'.join(self.names)})")
         return QualitativeState(tuple(qs.parse(p) for qs, p in zip(self.spaces, parts, strict=True)))
+
+    def moved_on(self, src: str, dst: str) -> bool:
+        """Whether some position has a different value in ``dst`` than in ``src`` (not stopped short)."""
+        a, b = self.parse_state(src), self.parse_state(dst)
+        return any(x != y for name, x, y in zip(self.names, a.values, b.values, strict=True)
+                   if self.derivative_of(name) in self.names)  # positions whose velocity is observed
+
+    def adjacent(self, a: QualitativeState, b: QualitativeState) -> bool:
+        """Whether every variable keeps its value or moves to a neighbouring one from ``a`` to ``b``."""
+        return all(x == y or y in qs.neighbours(x) for qs, x, y in zip(self.spaces, a.values, b.values, strict=True))
+
+    def period_of(self, name: str) -> float:
+        """The period of a circular variable (distances go the short way round), else 0."""
+        qs = self.space(name)
+        return float(qs.period) if qs.circular and qs.period else 0.0
 
     # -- ASP -----------------------------------------------------------------------------------
     def facts(self, model: QualitativeModel | None = None) -> list[Fact]:

@@ -10,7 +10,7 @@ steps that happen only by drifting (a position entering a landmark while its vel
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 
 from qreason.defaults import PAST_BAND
 from qreason.executor import StepGoal
@@ -19,7 +19,7 @@ from qreason.records import Pair
 from qreason.statespace import QualitativeState, StateSpace
 from qreason.task import Task
 
-__all__ = ["step_goal", "goal_hold", "creeping_transitions", "direction"]
+__all__ = ["step_goal", "region_goal", "goal_hold", "creeping_transitions", "direction"]
 
 
 def direction(qs: QuantitySpace, a: QValue, b: QValue) -> int:
@@ -71,6 +71,37 @@ def step_goal(space: StateSpace, src: str, dst: str) -> StepGoal:
             positions[qs.variable] = (b.lo, d)
         else:
             positions[qs.variable] = (a.lo + d * PAST_BAND * qs.band, d)
+    return StepGoal(positions, velocities)
+
+
+def region_goal(space: StateSpace, region: Mapping[str, tuple[float, float]], src: str) -> StepGoal:
+    """The executor's targets for a step into a reach goal's region from state ``src``.
+
+    Only what the region asks: each position outside its range aims at the threshold it must
+    cross (moving towards it), each velocity outside at just past that threshold; a variable
+    already inside, or free, has no target (no braking at the goal).
+
+    :param space: the state space.
+    :param region: variable -> ``(lowest, highest)``.
+    :param src: the state the step leaves.
+    """
+    state = space.parse_state(src)
+    positions: dict[str, tuple[float, int]] = {}
+    velocities: dict[str, float] = {}
+    velocity_names = {y for _, y in space.derivatives}
+    for qs, v in zip(space.spaces, state.values, strict=True):
+        if qs.variable not in region:
+            continue
+        low, high = region[qs.variable]
+        if low <= v.lo and v.hi <= high:
+            continue
+        if qs.velocity or qs.variable in velocity_names:
+            velocities[qs.variable] = (low + PAST_BAND * qs.band) if v.hi <= low or v.lo < low else \
+                (high - PAST_BAND * qs.band)
+        elif v.lo < low:
+            positions[qs.variable] = (low, 1)
+        else:
+            positions[qs.variable] = (high, -1)
     return StepGoal(positions, velocities)
 
 

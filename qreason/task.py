@@ -17,6 +17,7 @@ import numpy as np
 from qreason.defaults import EXPERIMENT_HOLD_S
 from qreason.domain import Domain
 from qreason.errors import InputError
+from qreason.goal import region_rows
 from qreason.samples import wrap
 
 __all__ = ["Plant", "Task", "terminated", "true_observation", "TERMINATIONS"]
@@ -142,10 +143,13 @@ class Task:
 
         :param observations: the episode's observed states.
         :param ended: the plant terminated the episode; it then succeeded exactly when
-            :attr:`termination` is ``success``.
+            :attr:`termination` is ``success``. Otherwise a reach goal succeeds when some
+            observation lies in its region, a held goal when the last ``success_steps`` do.
         """
         if ended:
             return self.termination == "success"
+        if self.domain.reach:  # a reach goal: its region entered at some step
+            return bool(region_rows(self.domain.reach, self.domain.names, observations).any())
         tail = observations[-self.success_steps :]
         for j, name in enumerate(self.domain.names):
             tol = self.success_tolerance.get(name)

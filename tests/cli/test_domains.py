@@ -14,7 +14,7 @@ def _write(tmp_path, text: str):
     return str(path)
 
 
-@pytest.mark.parametrize("name", ["cartpole", "pendulum"])
+@pytest.mark.parametrize("name", ["cartpole", "pendulum", "mountaincar"])
 def test_the_shipped_domains_check(capsys, name):
     assert main(["domains", "--check", name]) == 0
     assert capsys.readouterr().out.startswith(f"ok: {name}: 2 variables")
@@ -28,7 +28,8 @@ CARTPOLE = shipped_path("cartpole").read_text(encoding="utf-8")
     ("values = { theta = 0.0, theta_dot = 0.0 }", "values = { theta = 4.0, theta_dot = 0.0 }",
      "goal.values.theta: 4 lies outside the range"),
     ("values = { theta = 0.0, theta_dot = 0.0 }", "values = { theta = 0.0 }",
-     "goal.values: theta_dot has no goal value"),
+     "goal.hold_exit.theta_dot: theta_dot has no goal value (it is free)"),
+    ('kind = "held"', 'kind = "reach"', "goal.hold_exit: unknown field; known: kind, region"),
     ('factory = "sim.plant:CartPolePlant"', 'factory = "sim.plant:CartPolePlant"\nkwargs = { full_state = true }',
      "observation has shape (4,), the description names 2 variables"),
     ('factory = "sim.plant:CartPolePlant"', 'factory = "sim.plant:NoSuchPlant"', "not a registered plant"),

@@ -1,0 +1,140 @@
+"""Goal kinds: a reach goal (a region entered ends the episode, a success) and goals that leave variables free."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from qreason.domain import ControlVariable, Domain, Variable
+from qreason.domainfile import description_from_text
+from qreason.domains import get_task, shipped_path
+from qreason.errors import InputError
+from qreason.goal import goal_states, in_region, region_rows
+from qreason.learner import Learner, LearnerSettings
+from qreason.statespace import StateSpace
+from qreason.targets import region_goal
+from qreason.task import Task
+
+DT_S = 0.05
+
+
+class Slider:
+    """``p_ddot = u - 0.5 p_dot`` on a frictional rail; it never ends an episode itself."""
+
+    def __init__(self) -> None:
+        self.p = self.v = 0.0
+
+    def reset(self, rng: np.random.Generator) -> np.ndarray:
+        self.p, self.v = 0.0, 0.0
+        return np.array([self.p, self.v])
+
+    def step(self, controls: np.ndarray) -> tuple[np.ndarray, float]:
+        u = float(np.clip(controls[0], -2.0, 2.0))
+        self.v += (u - 0.5 * self.v) * DT_S
+        self.p = float(np.clip(self.p + self.v * DT_S, -1.0, 1.0))
+        return np.array([self.p, self.v]), -abs(self.p - 0.5)
+
+
+def _task(goal: dict | None = None, reach: dict | None = None, **fields) -> Task:
+    domain = Domain((Variable("p", "m", -1.0, 1.0, band=0.01), Variable("w", "m/s", band=0.02)),
+                    (("p", "w"), ("w", "acc")), (ControlVariable("u", "N", -2.0, 2.0),),
+                    initial={"p": 0.0, "w": 0.0}, goal=goal or {}, reach=reach or {}, dt_s=DT_S)
+    return Task("slider", domain, Slider, ("acc",), ("p", "w"), episode_steps=300,
+                experiment_hold_s=(5 * DT_S, 20 * DT_S), **fields)
+
+
+def _learn(task: Task, episodes: int, seed: int = 0) -> Learner:
+    learner = Learner(task, LearnerSettings(seed=seed, experimentation=3, discover_landmarks=False))
+    for _ in range(episodes):
+        learner.run_episode()
+    return learner
+
+
+def test_the_goal_states_of_a_region_and_of_a_goal_that_leaves_a_variable_free():
+    reach = _task(reach={"p": (0.5, math.inf)}).domain
+    space = StateSpace.from_domain(reach)
+    assert 0.5 in space.space("p").landmarks  # the threshold is a landmark
+    states = goal_states(space, reach)
+    assert states == {f"{p}/{w}" for p in ("0.5", "0.5..1", "1") for w in ("neg", "zero", "pos")}
+    held = _task(goal={"p": 0.5}).domain  # w free
+    assert goal_states(StateSpace.from_domain(held), held) == {"0.5/neg", "0.5/zero", "0.5/pos"}
+    full = _task(goal={"p": 0.5, "w": 0.0}).domain
+    assert goal_states(StateSpace.from_domain(full), full) == {"0.5/zero"}
+    assert in_region(reach.reach, reach.names, [0.5, -1.0]) and not in_region(reach.reach, reach.names, [0.49, 1.0])
+    assert region_rows(reach.reach, reach.names, np.array([[0.2, 0], [0.7, 0], [np.nan, 0]])).tolist() == [
+        False, True, False]
+
+
+def test_a_step_into_the_region_aims_only_at_what_the_region_asks():
+    domain = _task(reach={"p": (0.5, math.inf), "w": (0.0, math.inf)}).domain
+    space = StateSpace.from_domain(domain)
+    goal = region_goal(space, domain.reach, "0..0.5/pos")
+    assert goal.positions == {"p": (0.5, 1)} and goal.velocities == {}  # moving on: no braking at the flag
+    assert region_goal(space, domain.reach, "0.5..1/neg").velocities["w"] > 0  # inside on p, w must turn
+    assert region_goal(space, domain.reach, "0.5..1/neg").positions == {}
+
+
+def test_a_reach_goal_ends_the_episode_there_and_counts_as_a_success():
+    task = _task(reach={"p": (0.5, math.inf)})
+    learner = _learn(task, 6)
+    planned = [(t, s) for t, s in zip(learner.traces, learner.summaries, strict=True) if s.kind == "planned"]
+    assert planned
+    for trace, summary in planned:
+        assert summary.balanced and not trace.terminated  # the learner ended it, the plant did not
+        assert len(trace.rewards) < task.episode_steps and trace.observations[-1, 0] >= 0.5
+        assert (trace.observations[:-1, 0] < 0.5).all()  # ended the first time the region was entered
+        assert trace.plans[-1].outcome == "goal"
+    assert not task.success(np.array([[0.0, 0.0], [0.4, 0.1]]))
+    assert task.success(np.array([[0.0, 0.0], [0.6, 0.1], [0.4, 0.0]]))
+
+
+def test_a_held_goal_that_leaves_a_variable_free_plans_and_holds():
+    task = _task(goal={"p": 0.5}, success_steps=60, success_tolerance={"p": 0.05}, hold_exit={"p": 0.1})
+    learner = _learn(task, 6)
+    planned = [s for s in learner.summaries if s.kind == "planned"]
+    assert planned and all(s.balanced for s in planned)
+    assert all(len(t.rewards) == task.episode_steps for t in learner.traces)  # a held goal runs to the end
+    assert abs(learner.traces[-1].observations[-1, 0] - 0.5) < 0.05
+
+
+def test_mountaincar_reaches_the_flag_in_its_first_planned_episode():
+    task = get_task("mountaincar")
+    assert task.domain.reach == {"x": (0.45, math.inf), "v": (0.0, math.inf)} and task.termination == "success"
+    learner = _learn(task, 4, seed=3)
+    trace, summary = learner.traces[-1], learner.summaries[-1]
+    assert summary.kind == "planned" and summary.balanced and trace.terminated
+    assert trace.observations[-1, 0] >= 0.45 and len(trace.rewards) < task.episode_steps
+    assert float(np.sum(trace.rewards)) > 80  # +100 at the flag, less the force spent
+
+
+REACH = shipped_path("mountaincar").read_text(encoding="utf-8")
+REGION = "region = { x = [0.45, inf], v = [0.0, inf] }"
+
+
+@pytest.mark.parametrize(("old", "new", "message"), [
+    (REGION, "region = { y = [0.45, inf] }", "goal.region.y: unknown variable"),
+    (REGION, "region = { x = [0.7, inf] }", "goal.region.x: [0.7, inf] lies outside the range [-1.2, 0.6] of x"),
+    (REGION, "region = { x = [0.5, 0.4] }", "goal.region.x: need lowest < highest"),
+    (REGION, 'region = { x = ["-inf", inf] }', "one of them finite"),
+    (REGION, "region = { x = 0.45 }", "goal.region.x: expected [lowest, highest]"),
+    (REGION, "region = {}", "goal.region: expected a table"),
+    (REGION, REGION + "\nvalues = { x = 0.45 }", "goal.values: unknown field"),
+    ('terminated = "success"', 'terminated = "success"\nlast_s = 5', "success.last_s: a reach goal succeeds when"),
+    ('kind = "reach"', 'kind = "pass"', "goal.kind: expected one of held, reach"),
+])
+def test_a_reach_goal_is_validated_when_loaded(old, new, message):
+    assert old in REACH
+    with pytest.raises(InputError) as err:
+        description_from_text(REACH.replace(old, new, 1))
+    assert message in str(err.value)
+
+
+def test_a_held_goal_names_its_free_variables_nowhere_else():
+    text = shipped_path("cartpole").read_text(encoding="utf-8")
+    partial = text.replace("values = { theta = 0.0, theta_dot = 0.0 }", "values = { theta = 0.0 }")
+    with pytest.raises(InputError, match="goal.hold_exit.theta_dot: theta_dot has no goal value"):
+        description_from_text(partial)
+    partial = partial.replace('hold_exit = { theta = "radians(15)", theta_dot = 2.0 }', 'hold_exit = { theta = 0.3 }')
+    assert description_from_text(partial).domain.goal == {"theta": 0.0}
