@@ -48,7 +48,7 @@ def make_executor(task: Task, execution: ExecutionSettings, circular: Iterable[s
     """
     domain = task.domain
     rate = execution.rate_per_step
-    controls = {c.name: ControlTranslation(c.low, c.high, rate) for c in domain.controls}
+    controls = {c.name: ControlTranslation(c.low, c.high, rate, least=c.effort != "none") for c in domain.controls}
     max_time_s = execution.resolved(domain.dt_s).max_time_s
     assert max_time_s is not None
     return Executor(chains(task, circular), controls, dict(fields), dict(top_speeds), max_time_s)

@@ -23,7 +23,10 @@ from dataclasses import dataclass, field
 
 from qreason.errors import InputError
 
-__all__ = ["Variable", "ControlVariable", "Domain"]
+__all__ = ["Variable", "ControlVariable", "Domain", "EFFORTS"]
+
+#: what using a control may cost (:attr:`ControlVariable.effort`)
+EFFORTS = ("none", "quadratic")
 
 
 @dataclass(frozen=True)
@@ -70,6 +73,9 @@ class ControlVariable:
     :param neutral: the value meaning "no action"; a value above it is the qualitative action
         ``inc`` in force, below it ``dec`` (a bang-bang executor maps ``inc`` to ``high``).
     :param deadband: values within ``neutral +- deadband`` count as ``std``.
+    :param effort: what using the control costs: ``none`` (the executor applies its limits) or
+        ``quadratic`` (the executor applies the least control that keeps each plan step on time
+        according to the reachable-acceleration field, :class:`~qreason.executor.Executor`).
     """
 
     name: str
@@ -78,6 +84,11 @@ class ControlVariable:
     high: float = math.inf
     neutral: float = 0.0
     deadband: float = 0.0
+    effort: str = "none"
+
+    def __post_init__(self) -> None:
+        if self.effort not in EFFORTS:
+            raise InputError(f"control {self.name}: effort must be one of {', '.join(EFFORTS)}, got {self.effort!r}")
 
     def direction(self, value: float) -> str:
         """The qualitative direction (``inc``, ``dec`` or ``std``) a control value stands for.

@@ -38,6 +38,8 @@ Schema (numbers may be written as constant expressions: ``"-pi"``, ``"radians(2)
     high = 2.0
     neutral = 0.0                  # optional; above it is `inc`, below `dec`
     deadband = 0.0                 # optional
+    effort = "quadratic"           # optional: using it costs; the executor applies the least control
+                                   # that keeps each plan step on time (default "none": its limits)
 
     [induce]
     dependents = ["theta_ddot"]    # the variables to induce (each a derivative in a chain)
@@ -102,7 +104,7 @@ from typing import Any
 
 from qreason.defaults import MAX_EPISODE_STEPS
 from qreason.description import REF, DescribedTask, DomainDescription, domain_settings, no_plant
-from qreason.domain import ControlVariable, Domain, Variable
+from qreason.domain import EFFORTS, ControlVariable, Domain, Variable
 from qreason.errors import InputError
 from qreason.expression import Expression, number
 from qreason.goalfile import check_keys, parse_goal, table, variable_values
@@ -263,7 +265,9 @@ def _controls(raw: Any) -> tuple[ControlVariable, ...]:
         where = f"controls[{i}]."
         if not isinstance(c, dict):
             raise InputError(f"controls[{i}]: expected a table, got {c!r}")
-        check_keys(c, ("name", "unit", "low", "high", "neutral", "deadband"), where)
+        check_keys(c, ("name", "unit", "low", "high", "neutral", "deadband", "effort"), where)
+        if c.get("effort", "none") not in EFFORTS:
+            raise InputError(f"{where}effort: expected one of {', '.join(EFFORTS)}, got {c.get('effort')!r}")
         if not isinstance(c.get("name"), str) or not c["name"].isidentifier():
             raise InputError(f"{where}name: expected a name like u, got {c.get('name')!r}")
         for key in ("low", "high"):
@@ -276,7 +280,7 @@ def _controls(raw: Any) -> tuple[ControlVariable, ...]:
         if not low <= neutral <= high:
             raise InputError(f"{where}neutral: {neutral} lies outside [{low}, {high}]")
         out.append(ControlVariable(c["name"], str(c.get("unit", "")), low, high, neutral,
-                                   number(c.get("deadband", 0.0), where + "deadband")))
+                                   number(c.get("deadband", 0.0), where + "deadband"), c.get("effort", "none")))
     return tuple(out)
 
 

@@ -183,11 +183,13 @@ class PlannedEpisode:
         self.barred.add(pair)
 
     def _after_failure(self, current: str, t: int) -> None:
-        """Re-plan from ``current`` at step ``t``; or, at the step the learner asked to explore, explore from here."""
-        if (self.explore_at is not None and self.trace.explored_at is None
-                and self.trace.failures[-1] == self.explore_at):
-            log.info("exploring from step %d, where %s -> %s keeps failing", t, *self.explore_at)
-            self.trace.explored_at, self.trace.explored_from, self.exploring = t, self.explore_at, True
+        """Re-plan from ``current`` at step ``t``; or explore from here: at the step the learner asked
+        to explore from, or at one that failed ``explore_repeats`` times in this episode."""
+        failed, repeats = self.trace.failures[-1], self.settings.explore_repeats
+        if self.trace.explored_at is None and (failed == self.explore_at or (
+                repeats and self.trace.failures.count(failed) >= repeats)):
+            log.info("exploring from step %d, where %s -> %s keeps failing", t, *failed)
+            self.trace.explored_at, self.trace.explored_from, self.exploring = t, failed, True
             self.plan, self.record, self.random_left = None, None, 0
             self._random_control(opposite=True)
             return

@@ -16,7 +16,7 @@ from __future__ import annotations
 import itertools
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from qreason.acceleration import AccelerationField
 from qreason.defaults import MAX_TIME_S
@@ -30,7 +30,11 @@ from qreason.priority import (
     time_to_velocity,
 )
 
-__all__ = ["Chain", "StepGoal", "ControlTranslation", "Decision", "Executor"]
+__all__ = ["Chain", "StepGoal", "ControlTranslation", "Decision", "Executor", "EFFORT_SLOWDOWN"]
+
+#: a control that costs effort is scaled down only as far as the step's time estimate grows at most
+#: this many times over the estimate at full scale
+EFFORT_SLOWDOWN = 3.0
 
 
 @dataclass(frozen=True)
@@ -86,12 +90,15 @@ class ControlTranslation:
         bang-bang: ``inc`` goes straight to ``high``.
     :param jump_through_zero: on a reversal (``inc`` while the control is negative, or ``dec``
         while positive) start from 0, so that a slow rate still reverses at once.
+    :param least: using the control costs effort: apply the least share of it that keeps the plan
+        step on time (:meth:`Executor.decide`).
     """
 
     low: float
     high: float
     rate_per_step: float | None = None
     jump_through_zero: bool = True
+    least: bool = False
 
     def next_value(self, current: float, direction: int) -> float:
         """The control after one step in ``direction`` (``+1``, ``0`` or ``-1``) from ``current``."""
@@ -150,6 +157,7 @@ class Executor:
         ]
         self._chain_of = {c.position: c for c in self.chains} | {c.velocity: c for c in self.chains}
         self._effects: dict[tuple, dict[QualitativeAction, dict[str, int]]] = {}
+        self._scaled: dict[tuple[str, float], AccelerationField] = {}
 
     def terms(self, values: Mapping[str, float], goal: StepGoal) -> list[Term]:
         """The terms of eq. (1) for ``goal`` from the numeric state ``values``."""
@@ -262,5 +270,54 @@ class Executor:
             name: tr.next_value(current_controls.get(name, 0.0), action.direction(name))
             for name, tr in self.controls.items()
         }
+        if any(tr.least and action.direction(name) for name, tr in self.controls.items()):
+            share = self.least_share(values, goal)
+            controls = {name: u * share if self.controls[name].least else u for name, u in controls.items()}
         return Decision(action, controls, scores, tuple(terms))
+
+    def step_time(self, values: Mapping[str, float], goal: StepGoal, share: float = 1.0) -> float:
+        """The time the field says the slowest of ``goal``'s targets takes with the controls at
+        ``share`` of their range (``inf``: some target is out of reach)."""
+        worst = 0.0
+        for name, (target, direction) in goal.positions.items():
+            chain = self._chain_of[name]
+            x, v = values[chain.position], values[chain.velocity]
+            if direction == 0:
+                dist, direction = chain.shortest(x, target)
+            else:
+                dist = chain.distance(x, target, direction)
+            field_ = self._field_at(chain.position, share)
+            worst = max(worst, time_to_position(field_, x, v, dist, direction, self.top_speeds[chain.velocity],
+                                                self.max_time_s))
+        for name, target in goal.velocities.items():
+            chain = self._chain_of[name]
+            field_ = self._field_at(chain.position, share)
+            worst = max(worst, time_to_velocity(field_, values[chain.position], values[name], target))
+        return worst
+
+    def least_share(self, values: Mapping[str, float], goal: StepGoal) -> float:
+        """The least share of the controls' range (in tenths) that keeps the plan step on time.
+
+        On time: the field's estimate of the step's time (:meth:`step_time`) at that share is at
+        most :data:`EFFORT_SLOWDOWN` times the estimate at full scale. A step out of reach even at
+        full scale (a swing that must turn first) gets the full range.
+        """
+        full = self.step_time(values, goal)
+        if not math.isfinite(full):
+            return 1.0
+        for tenths in range(1, 10):
+            if self.step_time(values, goal, tenths / 10) <= EFFORT_SLOWDOWN * full:
+                return tenths / 10
+        return 1.0
+
+    def _field_at(self, position: str, share: float) -> AccelerationField:
+        """The position's field with the controls limited to ``share`` of their range (cached)."""
+        field_ = self.fields[position]
+        if share == 1.0:
+            return field_
+        key = (position, share)
+        scaled = self._scaled.get(key)
+        if scaled is None:
+            scaled = self._scaled[key] = replace(field_, u_low=field_.u_low * share, u_high=field_.u_high * share)
+        return scaled
 

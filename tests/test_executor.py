@@ -183,3 +183,36 @@ def test_the_smooth_holds_samples_are_left_out_of_induction_and_the_field():
     expected = AccelerationField.fit(samples["theta"], samples["theta_ddot"], samples["F"],
                                      (control.low, control.high), period=learner.fields["theta"].period)
     assert learner.fields["theta"] == expected
+
+
+def test_a_control_that_costs_effort_is_scaled_to_the_least_share_that_keeps_the_step_on_time():
+    def accel(x, u):
+        return 2.0 * u
+
+    field_ = {"x": _field(accel)}
+    goal = StepGoal(positions={"x": (5.0, +1)})
+    full = Executor([Chain("x", "v", "a")], {"u": ControlTranslation(-1.0, 1.0)}, field_, {"v": 3.0})
+    least = Executor([Chain("x", "v", "a")], {"u": ControlTranslation(-1.0, 1.0, least=True)}, field_, {"v": 3.0})
+    state = {"x": 0.0, "v": 0.0}
+    assert full.decide(state, goal, {("a", "u"): 1}, {"u": 0.0}).controls["u"] == 1.0
+    share = least.least_share(state, goal)
+    assert 0.0 < share < 1.0
+    assert least.decide(state, goal, {("a", "u"): 1}, {"u": 0.0}).controls["u"] == pytest.approx(share)
+    # on time: no more than EFFORT_SLOWDOWN times the full-scale estimate, and a tenth less would be late
+    from qreason.executor import EFFORT_SLOWDOWN
+
+    t_full = least.step_time(state, goal)
+    assert least.step_time(state, goal, share) <= EFFORT_SLOWDOWN * t_full
+    assert share == 0.1 or least.step_time(state, goal, round(share - 0.1, 1)) > EFFORT_SLOWDOWN * t_full
+
+
+def test_a_step_out_of_reach_gets_the_full_control_even_when_it_costs():
+    def accel(x, u):  # gravity beats full force beyond x = 1: a hill the control cannot climb from rest
+        return 1.0 * u - 2.0 * np.clip(x, 0.0, None)
+
+    ex = Executor([Chain("x", "v", "a")], {"u": ControlTranslation(-1.0, 1.0, least=True)},
+                  {"x": _field(accel, lo=-1.0, hi=4.0)}, {"v": 3.0})
+    goal = StepGoal(positions={"x": (3.0, +1)})
+    assert math.isinf(ex.step_time({"x": 0.0, "v": 0.0}, goal))
+    assert ex.least_share({"x": 0.0, "v": 0.0}, goal) == 1.0
+    assert ex.decide({"x": 0.0, "v": 0.0}, goal, {("a", "u"): 1}, {"u": 0.0}).controls["u"] == 1.0

@@ -138,3 +138,60 @@ def test_a_held_goal_names_its_free_variables_nowhere_else():
         description_from_text(partial)
     partial = partial.replace('hold_exit = { theta = "radians(15)", theta_dot = 2.0 }', 'hold_exit = { theta = 0.3 }')
     assert description_from_text(partial).domain.goal == {"theta": 0.0}
+
+
+def test_a_step_failing_again_and_again_in_one_episode_makes_it_explore():
+    from qreason.episode import run_planned_episode
+    from qreason.model import QualitativeModel
+    from qreason.plans import Plan, PlanStep
+    from qreason.records import ExecutionSettings
+
+    task = _task(reach={"p": (0.5, math.inf)})
+    space = StateSpace.from_domain(task.domain)
+
+    class Impossible:  # the only plan: reach the region moving down (the rail's far end is the other way)
+        def plans(self, init, goal, depth, *, barred=()):
+            return [Plan((PlanStep(init, "0.5..1/neg", "u:dec"),))]
+
+    class Push:
+        def decide(self, values, goal, signs, controls):
+            from types import SimpleNamespace
+
+            return SimpleNamespace(controls={"u": -2.0})
+
+    def run(repeats: int):
+        settings = ExecutionSettings(explore_repeats=repeats, stuck_s=10 * DT_S)
+        return run_planned_episode(task, space, QualitativeModel(regions=[]), Impossible(), Push(),  # type: ignore[arg-type]
+                                   settings, np.random.default_rng(1))
+
+    never = run(0)
+    assert never.explored_at is None and len(never.failures) > 4 and (never.observations[:, 0] < 0.5).all()
+    trapped = run(4)
+    assert trapped.explored_at is not None and trapped.explored_from == trapped.failures[-1]
+    assert trapped.failures.count(trapped.explored_from) == 4  # explored from that step's fourth failure
+    assert all(trapped.failures[:-1].count(f) < 4 for f in trapped.failures[:-1])
+    assert set(np.unique(trapped.controls[trapped.explored_at:, 0])) <= {-2.0, 2.0}  # the limits, at random
+    with pytest.raises(InputError, match="explore_repeats"):
+        ExecutionSettings(explore_repeats=-1)
+
+
+def test_mountaincar_spends_less_than_full_force_where_less_keeps_the_step_on_time():
+    task = get_task("mountaincar")
+    assert task.domain.controls[0].effort == "quadratic"
+    learner = _learn(task, 5, seed=4)
+    planned = [t for t, s in zip(learner.traces, learner.summaries, strict=True) if s.kind == "planned"]
+    forces = np.abs(np.concatenate([t.controls[:, 0] for t in planned]))
+    assert np.mean(forces < 0.95) > 0.2  # a good part of the way at a fraction of the limit
+    assert all(s.balanced for s in learner.summaries if s.kind == "planned")
+
+
+def test_explore_repeats_is_off_unless_the_domain_or_the_command_line_sets_it(tmp_path, capsys):
+    from qreason.cli import main
+    from qreason.domainfile import domain_settings
+
+    assert domain_settings(get_task("cartpole"), LearnerSettings()).execution.explore_repeats == 0
+    assert domain_settings(get_task("mountaincar"), LearnerSettings()).execution.explore_repeats == 4
+    assert main(["train", "--explore-repeats", "-1", "--episodes", "3", "--out", str(tmp_path / "r")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "--explore-repeats must be >= 0" in err and len(err.splitlines()) == 1
+    assert not (tmp_path / "r").exists()

@@ -48,6 +48,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--explore-after", type=int, default=2, metavar="N",
                    help="when N planned episodes in a row fail to succeed and one step failed in each of them, "
                    "the next one explores: random controls from where that step fails (2; 0: never)")
+    p.add_argument("--explore-repeats", type=int, default=0, metavar="N",
+                   help="a plan step that fails N times within one episode traps it: the episode explores from "
+                   "there on (default: the domain's [execution] explore_repeats, else 0: never)")
     p.add_argument("--sensor-noise", default=None, metavar="VAR=SD,...",
                    help="the sensors' noise, standard deviations in internal units (e.g. theta=0.0175,theta_dot=0.05): "
                    "every observation goes through a Kalman filter on its chain first (default: none; a "
@@ -112,6 +115,8 @@ def _settings(args: argparse.Namespace):
                          f"({args.experimentation})")
     if args.explore_after < 0:
         raise InputError(f"--explore-after must be >= 0 (0: never explore), got {args.explore_after}")
+    if args.explore_repeats < 0:
+        raise InputError(f"--explore-repeats must be >= 0 (0: never), got {args.explore_repeats}")
     if args.depth < 1:
         raise InputError(f"--depth must be >= 1, got {args.depth}")
     if args.seed < 0:
@@ -120,7 +125,8 @@ def _settings(args: argparse.Namespace):
     if not auto and not re.fullmatch(r"[0-9]+", args.delay_steps.strip()):
         raise InputError(f"--delay-steps takes a whole number >= 0 or auto, got {args.delay_steps!r}")
     execution = ExecutionSettings(depth=args.depth, plan_choice=args.plan_choice, hold=args.hold,
-                                  delay_steps=0 if auto else int(args.delay_steps))
+                                  delay_steps=0 if auto else int(args.delay_steps),
+                                  explore_repeats=args.explore_repeats)
     return LearnerSettings(seed=args.seed, experimentation=args.experimentation, transitions=args.transitions,
                            execution=execution, rules_dir=args.rules, discover_landmarks=not args.no_landmarks,
                            switch_margin=args.switch_margin, max_experimentation=args.max_experimentation,
