@@ -34,6 +34,7 @@ from qreason.episode import Chooser, PlannedEpisode, choose_by
 from qreason.errors import InputError
 from qreason.estimator import EstimatingPlant, StateEstimator
 from qreason.expression import observe_all
+from qreason.goal import in_region
 from qreason.guard import Guard
 from qreason.io import atomic_path
 from qreason.planner import CachedPlans
@@ -222,7 +223,17 @@ class Controller:
         else:
             ep.observe(self._estimate(x, env, first=False))
         ep.choose = self._chooser(deterministic)
+        if self.reached(env):  # a reach goal entered: the task is done, nothing more is pushed
+            return np.array([c.neutral for c in self.task.domain.controls], dtype=float)
         return ep.control().copy()
+
+    def reached(self, env: int = 0) -> bool:
+        """Whether the episode in progress in ``env`` has entered the reach goal's region (its
+        last observation lies in it; :meth:`act` then returns the neutral controls). Always
+        ``False`` for a held goal, which is never done."""
+        ep = self._episodes.get(env)
+        domain = self.task.domain
+        return bool(domain.reach) and ep is not None and ep.obs.size > 0 and in_region(domain.reach, ep.names, ep.obs)
 
     def predict(self, observation: Any, state: Any = None, episode_start: Any = None,
                 deterministic: bool = True) -> tuple[np.ndarray, Any]:

@@ -89,6 +89,9 @@ class ControlVariable:
     def __post_init__(self) -> None:
         if self.effort not in EFFORTS:
             raise InputError(f"control {self.name}: effort must be one of {', '.join(EFFORTS)}, got {self.effort!r}")
+        if self.effort != "none" and not (self.neutral == 0.0 and self.low < 0.0 < self.high):
+            raise InputError(f"control {self.name}: effort is scaled about a neutral 0 inside the range; "
+                             f"got neutral {self.neutral:g} in [{self.low:g}, {self.high:g}] (shift the control)")
 
     def direction(self, value: float) -> str:
         """The qualitative direction (``inc``, ``dec`` or ``std``) a control value stands for.

@@ -28,7 +28,7 @@ import numpy as np
 
 from qreason.abstraction import abstract_trace
 from qreason.delay import DelayPredictor
-from qreason.errors import NoPlanError
+from qreason.errors import InputError, NoPlanError
 from qreason.executor import Executor, StepGoal
 from qreason.goal import goal_states, in_region
 from qreason.guard import Guard
@@ -107,6 +107,9 @@ class PlannedEpisode:
         self.names = domain.names
         self.reach = bool(domain.reach)  # a region to enter (the episode ends there), not a state to hold
         self.goal_states = goal_states(space, domain)
+        if not self.goal_states:
+            raise InputError(f"goal: no qualitative state lies inside the goal ({dict(domain.reach or domain.goal)}); "
+                             "widen the region or the variables' bands")
         # the planner's goal: the one goal state of a held goal over every variable, else the set
         self.goal_name: str | frozenset[str] = (next(iter(self.goal_states)) if len(self.goal_states) == 1
                                                 and not self.reach else self.goal_states)
@@ -185,7 +188,7 @@ class PlannedEpisode:
     def _after_failure(self, current: str, t: int) -> None:
         """Re-plan from ``current`` at step ``t``; or explore from here: at the step the learner asked
         to explore from, or at one that failed ``explore_repeats`` times in this episode."""
-        failed, repeats = self.trace.failures[-1], self.settings.explore_repeats
+        failed, repeats = self.trace.failures[-1], self.settings.explore_repeats or 0
         if self.trace.explored_at is None and (failed == self.explore_at or (
                 repeats and self.trace.failures.count(failed) >= repeats)):
             log.info("exploring from step %d, where %s -> %s keeps failing", t, *failed)

@@ -272,7 +272,10 @@ class Executor:
         }
         if any(tr.least and action.direction(name) for name, tr in self.controls.items()):
             share = self.least_share(values, goal)
-            controls = {name: u * share if self.controls[name].least else u for name, u in controls.items()}
+            if share < 1.0:  # the least share: the same action towards limits scaled about 0 (rate limits kept)
+                controls = {name: (replace(tr, low=tr.low * share, high=tr.high * share) if tr.least else tr)
+                            .next_value(current_controls.get(name, 0.0), action.direction(name))
+                            for name, tr in self.controls.items()}
         return Decision(action, controls, scores, tuple(terms))
 
     def step_time(self, values: Mapping[str, float], goal: StepGoal, share: float = 1.0) -> float:

@@ -4,7 +4,8 @@ A *held* goal names a value for some variables (:attr:`~qreason.domain.Domain.go
 episode reaches it and stays there. A *reach* goal is a region given by thresholds on some
 variables (:attr:`~qreason.domain.Domain.reach`, e.g. ``x >= 0.45``, the others free); the
 episode succeeds the first time it enters the region and ends there (gymnasium's
-MountainCarContinuous-v0 terminates there itself). A variable a goal leaves out is free.
+MountainCarContinuous-v0 terminates there itself). A variable a goal leaves out is free, but
+for the velocity of a held position, which is held at zero (:func:`held_values`).
 
 The planner's goal is a set of qualitative states (:func:`goal_states`): for a held goal those
 whose named variables have the goal values' qualitative values, for a reach goal those whose
@@ -28,7 +29,7 @@ from qreason.domain import Domain
 from qreason.quantity import QValue
 from qreason.statespace import QualitativeState, StateSpace
 
-__all__ = ["Region", "in_region", "region_rows", "value_inside", "goal_states", "goal_kind"]
+__all__ = ["Region", "in_region", "region_rows", "value_inside", "goal_states", "goal_kind", "held_values"]
 
 #: variable -> (lowest, highest) value of a reach goal's region (either may be infinite)
 Region = Mapping[str, tuple[float, float]]
@@ -63,19 +64,30 @@ def value_inside(v: QValue, low: float, high: float) -> bool:
     return low <= v.lo and v.hi <= high
 
 
+def held_values(domain: Domain) -> dict[str, float]:
+    """A held goal's values, with the velocity of every held position that the goal leaves out at
+    zero: a position is held at rest (a pendulum held at the top "at any speed" would whirl)."""
+    out = dict(domain.goal)
+    for x, y in domain.derivatives:
+        if x in domain.goal and y not in out and y in domain.names:
+            out[y] = 0.0
+    return out
+
+
 def goal_states(space: StateSpace, domain: Domain) -> frozenset[str]:
     """The names of the qualitative states that are the goal (see the module docstring).
 
     :param space: the state space (its landmarks include the goal values and the region's thresholds).
     :param domain: the domain (its ``goal`` values or ``reach`` region).
     """
+    held = held_values(domain)
     choices: list[list[QValue]] = []
     for qs in space.spaces:
         if qs.variable in domain.reach:
             low, high = domain.reach[qs.variable]
             choices.append([v for v in qs.values() if value_inside(v, low, high)])
-        elif qs.variable in domain.goal:
-            choices.append([qs.locate(float(domain.goal[qs.variable]))])
+        elif qs.variable in held:
+            choices.append([qs.locate(float(held[qs.variable]))])
         else:  # free
             choices.append(list(qs.values()))
     return frozenset(QualitativeState(values).name for values in itertools.product(*choices))

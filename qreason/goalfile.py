@@ -13,14 +13,16 @@ Two kinds of goal (:mod:`qreason.goal`)::
 
 A held goal's ``[success]`` says how long it must be held (``last_s``, ``tolerance``); a reach
 goal succeeds when the region is entered and takes neither. Both may say what an episode the
-plant ends early counts as (``terminated``) and score its missing steps
-(``terminated_step_reward``).
+plant ends early counts as (``terminated``: by default ``failure`` for a held goal, a fail state,
+and ``success`` for a reach goal, whose plant typically ends the episode at the goal; a reach
+goal's success is its region entered either way, ``terminated`` only says whether the plant's
+ends elsewhere are fail states to keep off) and score its missing steps (``terminated_step_reward``).
 
 >>> from qreason.domain import Variable
 >>> x = Variable("x", "m", -1.2, 0.6)
 >>> spec = parse_goal({"kind": "reach", "region": {"x": [0.45, "inf"]}}, {}, [x], 1.0, 999)
 >>> spec.reach, spec.termination
-({'x': (0.45, inf)}, 'failure')
+({'x': (0.45, inf)}, 'success')
 """
 
 from __future__ import annotations
@@ -152,7 +154,7 @@ def parse_goal(goal_t: Mapping[str, Any], success: Mapping[str, Any], variables:
     if kind not in GOAL_KINDS:
         raise InputError(f"goal.kind: expected one of {', '.join(GOAL_KINDS)}, got {kind!r}")
     check_keys(success, ("last_s", "tolerance", "terminated", "terminated_step_reward"), "success.")
-    termination = success.get("terminated", "failure")
+    termination = success.get("terminated", "success" if kind == "reach" else "failure")
     if termination not in TERMINATIONS:
         raise InputError(f"success.terminated: expected one of {', '.join(TERMINATIONS)}, got {termination!r}")
     step_reward = (number(success["terminated_step_reward"], "success.terminated_step_reward")

@@ -61,14 +61,15 @@ class Wall:
 
 
 def walls_of(task: Task) -> list[Wall]:
-    """The walls of ``task``: every bounded chain position, when a terminated episode is a failure."""
+    """The walls of ``task``: every bounded chain position, when a terminated episode is a failure
+    (not one a reach goal's region names: the episode is meant to end that way)."""
     domain = task.domain
     if task.termination != "failure":
         return []
     names = domain.names
     out = []
     for x, v in domain.derivatives:
-        if x not in names or v not in names or x in task.measure_wrapped:
+        if x not in names or v not in names or x in task.measure_wrapped or x in domain.reach:
             continue
         var = domain.variable(x)
         if var.low is None or var.high is None or not (math.isfinite(var.low) and math.isfinite(var.high)):

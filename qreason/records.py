@@ -70,8 +70,8 @@ class ExecutionSettings:
         control will first act in; the plan's steps still act on the observation (0: none).
     :param explore_repeats: a plan step that fails this many times within one episode traps it
         (re-planning keeps choosing it): the episode explores from that failure on, as a trapped
-        run does (``LearnerSettings.explore_after``; 0, the default: never; on the cart-pole rig
-        it made two seeds in twenty worse, see the README).
+        run does (``LearnerSettings.explore_after``; 0: never; ``None``, the default: the domain's
+        value, else never; on the cart-pole rig it made two seeds in twenty worse, see the README).
     """
 
     depth: int = DEPTH
@@ -85,11 +85,11 @@ class ExecutionSettings:
     capture: bool = True
     hold: str = "smooth"
     delay_steps: int = 0
-    explore_repeats: int = 0
+    explore_repeats: int | None = None
 
     def __post_init__(self) -> None:
-        if isinstance(self.explore_repeats, bool) or not isinstance(self.explore_repeats, int) \
-                or self.explore_repeats < 0:
+        if self.explore_repeats is not None and (isinstance(self.explore_repeats, bool) or not isinstance(
+                self.explore_repeats, int) or self.explore_repeats < 0):
             raise InputError(f"explore_repeats must be a whole number >= 0 (0: never), got {self.explore_repeats!r}")
         if self.hold not in HOLDS:
             raise InputError(f"hold must be one of {', '.join(HOLDS)}, got {self.hold!r}")

@@ -307,7 +307,8 @@ class StateSpace:
 
 def planned_variables(domain: Domain, model: QualitativeModel | None) -> tuple[str, ...]:
     """The variables plans are made over: every chain (position and velocity) the model's regions
-    depend on, and every variable in no chain; every variable when no region depends on any chain.
+    depend on or a reach goal's region names, and every variable in no chain; every variable when
+    no region depends on any chain.
 
     A chain no region is conditioned on behaves the same (qualitatively) wherever it is, e.g. the
     cart of a cart-pole, whose induced ``x_ddot = Q+(F)`` holds everywhere: planning over its values
@@ -326,6 +327,7 @@ def planned_variables(domain: Domain, model: QualitativeModel | None) -> tuple[s
     used = {v for pair in chains if set(pair) & conditioned for v in pair}
     if not used:
         return domain.names
+    used |= {v for pair in chains if set(pair) & set(domain.reach) for v in pair}  # a region is planned into
     return tuple(n for n in domain.names if n in used or n not in in_chain)
 
 

@@ -14,6 +14,7 @@ from collections.abc import Iterable, Mapping
 
 from qreason.defaults import PAST_BAND
 from qreason.executor import StepGoal
+from qreason.goal import held_values
 from qreason.quantity import QuantitySpace, QValue
 from qreason.records import Pair
 from qreason.statespace import QualitativeState, StateSpace
@@ -77,9 +78,9 @@ def step_goal(space: StateSpace, src: str, dst: str) -> StepGoal:
 def region_goal(space: StateSpace, region: Mapping[str, tuple[float, float]], src: str) -> StepGoal:
     """The executor's targets for a step into a reach goal's region from state ``src``.
 
-    Only what the region asks: each position outside its range aims at the threshold it must
-    cross (moving towards it), each velocity outside at just past that threshold; a variable
-    already inside, or free, has no target (no braking at the goal).
+    Only what the region asks: each position or velocity outside its range aims just past the
+    threshold it must cross (:data:`~qreason.defaults.PAST_BAND` bands), a position moving towards
+    it; a variable already inside, or free, has no target (no braking at the goal).
 
     :param space: the state space.
     :param region: variable -> ``(lowest, highest)``.
@@ -98,10 +99,10 @@ def region_goal(space: StateSpace, region: Mapping[str, tuple[float, float]], sr
         if qs.velocity or qs.variable in velocity_names:
             velocities[qs.variable] = (low + PAST_BAND * qs.band) if v.hi <= low or v.lo < low else \
                 (high - PAST_BAND * qs.band)
-        elif v.lo < low:
-            positions[qs.variable] = (low, 1)
+        elif v.lo < low:  # just past the threshold (a landmark there counts as inside: its band straddles it)
+            positions[qs.variable] = (low + PAST_BAND * qs.band, 1)
         else:
-            positions[qs.variable] = (high, -1)
+            positions[qs.variable] = (high - PAST_BAND * qs.band, -1)
     return StepGoal(positions, velocities)
 
 
@@ -113,8 +114,9 @@ def goal_hold(task: Task, planned: Iterable[str] | None = None) -> StepGoal:
     """
     domain = task.domain
     velocity_names = set(domain.velocities())
-    keep = set(domain.goal if planned is None else planned)
-    goal = {n: v for n, v in domain.goal.items() if n in keep}
+    values = held_values(domain)  # a held position's velocity the goal leaves out: held at zero
+    keep = set(values if planned is None else planned)
+    goal = {n: v for n, v in values.items() if n in keep}
     positions = {n: (v, 0) for n, v in goal.items() if n not in velocity_names}
     velocities = {n: v for n, v in goal.items() if n in velocity_names}
     return StepGoal(positions, velocities)

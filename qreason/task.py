@@ -142,14 +142,15 @@ class Task:
         """Whether an episode's observations ``(T + 1, k)`` meet the success criterion.
 
         :param observations: the episode's observed states.
-        :param ended: the plant terminated the episode; it then succeeded exactly when
-            :attr:`termination` is ``success``. Otherwise a reach goal succeeds when some
-            observation lies in its region, a held goal when the last ``success_steps`` do.
+        :param ended: the plant terminated the episode. A reach goal succeeds when some observation
+            lies in its region, however the episode ended; a held goal, when the plant ended it,
+            exactly when :attr:`termination` is ``success``, else when its last ``success_steps``
+            observations lie within the tolerances.
         """
+        if self.domain.reach:  # a reach goal: its region entered at some step, however the episode ended
+            return bool(region_rows(self.domain.reach, self.domain.names, observations).any())
         if ended:
             return self.termination == "success"
-        if self.domain.reach:  # a reach goal: its region entered at some step
-            return bool(region_rows(self.domain.reach, self.domain.names, observations).any())
         tail = observations[-self.success_steps :]
         for j, name in enumerate(self.domain.names):
             tol = self.success_tolerance.get(name)

@@ -93,6 +93,9 @@ def compatibility_problems(source: Task, target: Task) -> list[str]:
     for which, ga, gb in (("initial", a.initial, b.initial), ("goal", a.goal, b.goal)):
         if set(ga) != set(gb) or any(not _same_number(ga[k], gb[k]) for k in ga):
             problems.append(f"{which} values {dict(ga)} vs {dict(gb)}")
+    if set(a.reach) != set(b.reach) or any(not (_same_number(a.reach[k][0], b.reach[k][0]) and _same_number(
+            a.reach[k][1], b.reach[k][1])) for k in a.reach):
+        problems.append(f"reach regions {dict(a.reach)} vs {dict(b.reach)}")
     return problems
 
 

@@ -216,3 +216,22 @@ def test_a_step_out_of_reach_gets_the_full_control_even_when_it_costs():
     assert math.isinf(ex.step_time({"x": 0.0, "v": 0.0}, goal))
     assert ex.least_share({"x": 0.0, "v": 0.0}, goal) == 1.0
     assert ex.decide({"x": 0.0, "v": 0.0}, goal, {("a", "u"): 1}, {"u": 0.0}).controls["u"] == 1.0
+
+
+def test_the_least_share_keeps_a_rate_limit_and_needs_a_neutral_zero():
+    from qreason.domain import ControlVariable
+    from qreason.errors import InputError
+
+    def accel(x, u):
+        return 2.0 * u
+
+    ex = Executor([Chain("x", "v", "a")], {"u": ControlTranslation(-1.0, 1.0, rate_per_step=0.1, least=True)},
+                  {"x": _field(accel)}, {"v": 3.0})
+    goal, state = StepGoal(positions={"x": (5.0, +1)}), {"x": 0.0, "v": 0.0}
+    share = ex.least_share(state, goal)
+    u = 0.0
+    for _ in range(30):  # ramps at the rate, up to the share of the limit, not to share x the ramp
+        u = ex.decide(state, goal, {("a", "u"): 1}, {"u": u}).controls["u"]
+    assert u == pytest.approx(share)
+    with pytest.raises(InputError, match="effort is scaled about a neutral 0"):
+        ControlVariable("u", "", 1.0, 3.0, neutral=2.0, effort="quadratic")

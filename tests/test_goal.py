@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -58,8 +59,8 @@ def test_the_goal_states_of_a_region_and_of_a_goal_that_leaves_a_variable_free()
     assert 0.5 in space.space("p").landmarks  # the threshold is a landmark
     states = goal_states(space, reach)
     assert states == {f"{p}/{w}" for p in ("0.5", "0.5..1", "1") for w in ("neg", "zero", "pos")}
-    held = _task(goal={"p": 0.5}).domain  # w free
-    assert goal_states(StateSpace.from_domain(held), held) == {"0.5/neg", "0.5/zero", "0.5/pos"}
+    held = _task(goal={"p": 0.5}).domain  # w left out: a held position is held at rest
+    assert goal_states(StateSpace.from_domain(held), held) == {"0.5/zero"}
     full = _task(goal={"p": 0.5, "w": 0.0}).domain
     assert goal_states(StateSpace.from_domain(full), full) == {"0.5/zero"}
     assert in_region(reach.reach, reach.names, [0.5, -1.0]) and not in_region(reach.reach, reach.names, [0.49, 1.0])
@@ -71,7 +72,7 @@ def test_a_step_into_the_region_aims_only_at_what_the_region_asks():
     domain = _task(reach={"p": (0.5, math.inf), "w": (0.0, math.inf)}).domain
     space = StateSpace.from_domain(domain)
     goal = region_goal(space, domain.reach, "0..0.5/pos")
-    assert goal.positions == {"p": (0.5, 1)} and goal.velocities == {}  # moving on: no braking at the flag
+    assert goal.positions == {"p": (0.5 + 1.5 * 0.01, 1)} and goal.velocities == {}  # just past: no braking
     assert region_goal(space, domain.reach, "0.5..1/neg").velocities["w"] > 0  # inside on p, w must turn
     assert region_goal(space, domain.reach, "0.5..1/neg").positions == {}
 
@@ -101,7 +102,7 @@ def test_a_held_goal_that_leaves_a_variable_free_plans_and_holds():
 
 def test_mountaincar_reaches_the_flag_in_its_first_planned_episode():
     task = get_task("mountaincar")
-    assert task.domain.reach == {"x": (0.45, math.inf), "v": (0.0, math.inf)} and task.termination == "success"
+    assert task.domain.reach == {"x": (0.45, math.inf), "v": (0.0, math.inf)}
     learner = _learn(task, 4, seed=3)
     trace, summary = learner.traces[-1], learner.summaries[-1]
     assert summary.kind == "planned" and summary.balanced and trace.terminated
@@ -121,7 +122,7 @@ REGION = "region = { x = [0.45, inf], v = [0.0, inf] }"
     (REGION, "region = { x = 0.45 }", "goal.region.x: expected [lowest, highest]"),
     (REGION, "region = {}", "goal.region: expected a table"),
     (REGION, REGION + "\nvalues = { x = 0.45 }", "goal.values: unknown field"),
-    ('terminated = "success"', 'terminated = "success"\nlast_s = 5', "success.last_s: a reach goal succeeds when"),
+    (REGION, REGION + "\n[success]\nlast_s = 5", "success.last_s: a reach goal succeeds when"),
     ('kind = "reach"', 'kind = "pass"', "goal.kind: expected one of held, reach"),
 ])
 def test_a_reach_goal_is_validated_when_loaded(old, new, message):
@@ -188,10 +189,78 @@ def test_mountaincar_spends_less_than_full_force_where_less_keeps_the_step_on_ti
 def test_explore_repeats_is_off_unless_the_domain_or_the_command_line_sets_it(tmp_path, capsys):
     from qreason.cli import main
     from qreason.domainfile import domain_settings
+    from qreason.records import ExecutionSettings
 
-    assert domain_settings(get_task("cartpole"), LearnerSettings()).execution.explore_repeats == 0
+    assert domain_settings(get_task("cartpole"), LearnerSettings()).execution.explore_repeats is None  # never
     assert domain_settings(get_task("mountaincar"), LearnerSettings()).execution.explore_repeats == 4
+    off = LearnerSettings(execution=ExecutionSettings(explore_repeats=0))  # --explore-repeats 0 wins
+    assert domain_settings(get_task("mountaincar"), off).execution.explore_repeats == 0
     assert main(["train", "--explore-repeats", "-1", "--episodes", "3", "--out", str(tmp_path / "r")]) == 2
     err = capsys.readouterr().err.strip()
     assert "--explore-repeats must be >= 0" in err and len(err.splitlines()) == 1
     assert not (tmp_path / "r").exists()
+
+
+def test_a_region_below_a_threshold_is_entered_and_a_region_counts_however_the_plant_ends():
+    task = _task(reach={"p": (-math.inf, -0.5)})
+    assert region_goal(StateSpace.from_domain(task.domain), task.domain.reach, "-0.5..0/neg").positions == {
+        "p": (-0.5 - 1.5 * 0.01, -1)}
+    learner = _learn(task, 5)
+    planned = [t for t, s in zip(learner.traces, learner.summaries, strict=True) if s.kind == "planned"]
+    assert planned and all(t.observations[-1, 0] <= -0.5 and len(t.rewards) < task.episode_steps for t in planned)
+    inside, outside = np.array([[0.0, 0.0], [-0.6, 0.0]]), np.array([[0.0, 0.0], [-0.4, 0.0]])
+    for termination in ("failure", "success"):
+        ended = dataclasses.replace(task, termination=termination)
+        assert ended.success(inside, ended=True) and not ended.success(outside, ended=True)
+
+
+def test_a_region_on_a_chain_the_model_does_not_condition_on_is_still_planned():
+    from qreason.model import Constraint, QualitativeModel
+    from qreason.model import Region as ModelRegion
+    from qreason.statespace import planned_variables
+
+    held = get_task("cartpole-track").domain
+    model = QualitativeModel(regions=[ModelRegion({"theta": (-1.6, 1.6)}, (Constraint("theta_ddot", "F", 1),))])
+    assert set(planned_variables(held, model)) == {"theta", "theta_dot"}  # the cart: held by the regulator
+    reach = dataclasses.replace(held, goal={}, reach={"x": (1.0, math.inf)})
+    assert set(planned_variables(reach, model)) == {"theta", "theta_dot", "x", "x_dot"}
+    space = StateSpace.from_domain(reach, model, planned=planned_variables(reach, model))
+    assert goal_states(space, reach)
+
+
+def test_a_controller_stops_pushing_once_its_region_is_entered(tmp_path):
+    from qreason.controller import Controller
+
+    task = get_task("mountaincar")
+    learner = _learn(task, 4, seed=3)
+    controller = Controller.from_learner(learner, {"domain": "mountaincar", "plant": {}})
+    env = task.make_plant()
+    obs = env.reset(np.random.default_rng(7))
+    controller.reset()
+    for _ in range(task.episode_steps):
+        u = controller.act(obs)
+        if controller.reached():
+            break
+        obs, _ = env.step(u)
+    assert controller.reached() and obs[0] >= 0.45
+    assert controller.act(obs).tolist() == [0.0]  # done: the neutral control
+
+
+def test_a_reach_goal_ends_at_its_region_not_at_a_wall_to_keep_off():
+    from qreason.guard import walls_of
+
+    task = get_task("mountaincar")
+    assert task.termination == "success"  # a reach goal's plant ends the episode at the goal by default
+    failing = dataclasses.replace(task, termination="failure")  # its other ends would be fail states...
+    assert walls_of(failing) == []  # ...but x is the region's: the guard must not keep the car off the flag
+    held = get_task("cartpole-track")
+    assert [w.position for w in walls_of(held)] == ["x"]
+
+
+def test_a_transfer_between_different_regions_is_refused():
+    from qreason.transfer import compatibility_problems
+
+    source = get_task("mountaincar")
+    target = dataclasses.replace(source, domain=dataclasses.replace(source.domain, reach={"x": (-math.inf, -1.0)}))
+    assert compatibility_problems(source, source) == []
+    assert any("reach regions" in p for p in compatibility_problems(source, target))

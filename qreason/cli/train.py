@@ -48,7 +48,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--explore-after", type=int, default=2, metavar="N",
                    help="when N planned episodes in a row fail to succeed and one step failed in each of them, "
                    "the next one explores: random controls from where that step fails (2; 0: never)")
-    p.add_argument("--explore-repeats", type=int, default=0, metavar="N",
+    p.add_argument("--explore-repeats", type=int, default=None, metavar="N",
                    help="a plan step that fails N times within one episode traps it: the episode explores from "
                    "there on (default: the domain's [execution] explore_repeats, else 0: never)")
     p.add_argument("--sensor-noise", default=None, metavar="VAR=SD,...",
@@ -115,7 +115,7 @@ def _settings(args: argparse.Namespace):
                          f"({args.experimentation})")
     if args.explore_after < 0:
         raise InputError(f"--explore-after must be >= 0 (0: never explore), got {args.explore_after}")
-    if args.explore_repeats < 0:
+    if args.explore_repeats is not None and args.explore_repeats < 0:
         raise InputError(f"--explore-repeats must be >= 0 (0: never), got {args.explore_repeats}")
     if args.depth < 1:
         raise InputError(f"--depth must be >= 1, got {args.depth}")
@@ -231,6 +231,7 @@ def _loop(args: argparse.Namespace, learner: Learner, task: Task, out: Path, met
     start = time.perf_counter() - elapsed
     bar = tqdm(total=episodes, initial=learner.episode, unit="ep", disable=args.no_progress, dynamic_ncols=True,
                desc=task.name)
+    done = "reached" if task.domain.reach else "balanced"  # what a successful episode did
     while learner.episode < episodes:
         s = learner.run_episode()
         meta["wall_time_s"] = time.perf_counter() - start
@@ -238,11 +239,11 @@ def _loop(args: argparse.Namespace, learner: Learner, task: Task, out: Path, met
         write_summary(learner, out, meta["wall_time_s"], meta, complete=False)  # an interrupted run has one too
         plan = s.plans[0]["plan"]["states"] if s.plans else []
         shown = " ".join(plan[:3]) + (" ..." if len(plan) > 3 else "")
-        info = f"ep {s.episode} {s.kind} reward {s.reward:.3f} {'balanced' if s.balanced else '-'}"
+        info = f"ep {s.episode} {s.kind} reward {s.reward:.3f} {done if s.balanced else '-'}"
         if args.no_progress:
             print(f"{info}  plan: {shown or '(random)'}")
         else:
-            bar.set_postfix_str(f"reward {s.reward:.3f} {'balanced' if s.balanced else 'not balanced'} "
+            bar.set_postfix_str(f"reward {s.reward:.3f} {done if s.balanced else 'not ' + done} "
                                 f"plan {shown or '(random)'}")
             bar.update(1)
     bar.close()
@@ -252,8 +253,8 @@ def _loop(args: argparse.Namespace, learner: Learner, task: Task, out: Path, met
     first = summary["first_balanced_episode"]
     late = summary["episode_rewards"][len(summary["episode_rewards"]) // 2 :]
     print(f"{task.name} seed {learner.settings.seed}: {summary['episodes']} episodes in {wall:.1f} s; "
-          f"first balanced episode {first if first is not None else 'none'}; "
-          f"balanced {sum(summary['balanced'])}/{summary['episodes']}; "
+          f"first {done} episode {first if first is not None else 'none'}; "
+          f"{done} {sum(summary['balanced'])}/{summary['episodes']}; "
           f"mean reward of the second half {sum(late) / len(late):.3f}{_late_return(summary)}; results in {out}")
     if learner.transferred_from is not None:  # write_run wrote the report: print it, not compute it again
         print(_transfer_line(json.loads((out / "transfer.json").read_text(encoding="utf-8")), learner))
