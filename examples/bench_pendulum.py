@@ -157,7 +157,8 @@ def main() -> None:
     """Run the benchmark and print the Markdown table."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--seeds", type=int, default=20, help="runs (seeds 0..N-1; 20)")
-    parser.add_argument("--first-seed", type=int, default=0, help="the first seed (0)")
+    parser.add_argument("--seed-start", "--first-seed", dest="first_seed", type=int, default=0,
+                        help="the first seed (0); e.g. 100 for seeds never developed on")
     parser.add_argument("--episodes", type=int, default=40, help="episodes per run, 3 random ones first (40)")
     parser.add_argument("--grid", default="401x321x41", help="DP grid: theta x theta_dot x torques (401x321x41)")
     args = parser.parse_args()
@@ -187,7 +188,7 @@ def main() -> None:
                              if k == "planned"])
     command = "python examples/bench_pendulum.py" + (
         "" if (args.seeds, args.first_seed, args.episodes) == (20, 0, 40) else
-        f" --seeds {args.seeds} --first-seed {args.first_seed} --episodes {args.episodes}")
+        f" --seeds {args.seeds} --seed-start {args.first_seed} --episodes {args.episodes}")
     print()
     print(f"Pendulum-v1, {len(runs)} seeds x {args.episodes} episodes (3 random, then planned), gymnasium's "
           f"random starts; late = episodes {half + 1}-{args.episodes}; `{command}`")

@@ -240,7 +240,9 @@ def parse_description(data: Mapping[str, Any], source: str | None = None) -> Dom
     summary = data.get("description", "")
     if not isinstance(summary, str):
         raise InputError(f"description: expected one line of text, got {summary!r}")
-    return DomainDescription(domain, observe, plant, task_fields, _settings(data), source, summary.strip(),
+    settings = _settings(data)
+    _check_sensor_noise(settings.get("learner", {}).get("sensor_noise"), domain)
+    return DomainDescription(domain, observe, plant, task_fields, settings, source, summary.strip(),
                              reference=_reference(data, source))
 
 
@@ -309,6 +311,21 @@ def _plant(raw: Mapping[str, Any]) -> dict[str, Any]:
     if not isinstance(raw.get("kwargs", {}), dict):
         raise InputError(f"plant.kwargs: expected a table, got {raw['kwargs']!r}")
     return dict(raw)
+
+
+def _check_sensor_noise(noise: Any, domain: Domain) -> None:
+    """``[learner] sensor_noise`` names variables of the domain, and no velocity without its position
+    (what :meth:`qreason.estimator.StateEstimator.for_task` would refuse at the first episode)."""
+    if not noise:
+        return
+    names = dict(noise) if isinstance(noise, Mapping) else dict(noise)
+    for name in names:
+        if name not in domain.names:
+            raise InputError(f"learner.sensor_noise.{name}: not a variable; known: {', '.join(domain.names)}")
+    for x, v in domain.derivatives:
+        if v in names and x not in names:
+            raise InputError(f"learner.sensor_noise.{v}: given without its position {x}; the filter runs on a "
+                             f"chain's position (and velocity): give {x}'s noise too")
 
 
 def _settings(data: Mapping[str, Any]) -> dict[str, dict[str, Any]]:

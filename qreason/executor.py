@@ -164,12 +164,7 @@ class Executor:
         out: list[Term] = []
         cap = self.max_time_s
         for name, (target, direction) in sorted(goal.positions.items()):
-            chain = self._chain_of[name]
-            x, v = values[chain.position], values[chain.velocity]
-            if direction == 0:
-                dist, direction = chain.shortest(x, target)
-            else:
-                dist = chain.distance(x, target, direction)
+            chain, x, v, dist, direction = self._way(values, name, target, direction)
             if dist == 0.0:
                 continue
             t = time_to_position(
@@ -184,6 +179,17 @@ class Executor:
             out.append(Term(name, objective(v, target, time_to_velocity(self.fields[chain.position], x, v, target),
                                             cap)))
         return out
+
+    def _way(self, values: Mapping[str, float], name: str, target: float,
+             direction: int) -> tuple[Chain, float, float, float, int]:
+        """A position target's chain, position, velocity, distance and direction (0: the shorter way)."""
+        chain = self._chain_of[name]
+        x, v = values[chain.position], values[chain.velocity]
+        if direction == 0:
+            dist, direction = chain.shortest(x, target)
+        else:
+            dist = chain.distance(x, target, direction)
+        return chain, x, v, dist, direction
 
     def hold_time_s(self, goal: StepGoal, bands: Mapping[str, float], dt_s: float) -> float | None:
         """The time scale of a smooth hold of ``goal``: how long a full push needs to cross the goal's band.
@@ -283,12 +289,7 @@ class Executor:
         ``share`` of their range (``inf``: some target is out of reach)."""
         worst = 0.0
         for name, (target, direction) in goal.positions.items():
-            chain = self._chain_of[name]
-            x, v = values[chain.position], values[chain.velocity]
-            if direction == 0:
-                dist, direction = chain.shortest(x, target)
-            else:
-                dist = chain.distance(x, target, direction)
+            chain, x, v, dist, direction = self._way(values, name, target, direction)
             field_ = self._field_at(chain.position, share)
             worst = max(worst, time_to_position(field_, x, v, dist, direction, self.top_speeds[chain.velocity],
                                                 self.max_time_s))

@@ -16,8 +16,8 @@ from pathlib import Path
 import pytest
 
 from qreason.cli import main
-from qreason.domainfile import domain_settings, load_description, load_task
-from qreason.domains import get_task, shipped_domains
+from qreason.domainfile import description_from_text, domain_settings, load_description, load_task
+from qreason.domains import get_task, shipped_domains, shipped_path
 from qreason.errors import InputError
 from qreason.expression import Expression
 from qreason.learner import Learner, LearnerSettings
@@ -251,3 +251,15 @@ def test_derivative_names_are_free(tmp_path):
     assert rewards[0] == rewards[1] and max(rewards[0][3:]) > -2.0  # balanced in a planned episode
     assert [(c.velocity, c.acceleration) for c in renamed.chains()] == [("omega", "alpha")]
     assert "alpha" in renamed.samples.names and "theta_ddot" not in renamed.samples.names
+
+
+@pytest.mark.parametrize(("new", "message"), [
+    ("sensor_noise = { thta = 0.01 }", "learner.sensor_noise.thta: not a variable"),
+    ("sensor_noise = { theta_dot = 0.05 }", "learner.sensor_noise.theta_dot: given without its position theta"),
+])
+def test_sensor_noise_is_checked_when_the_description_loads(new, message):
+    text = shipped_path("cartpole-rig").read_text(encoding="utf-8")
+    old = next(line for line in text.splitlines() if line.startswith("sensor_noise"))
+    with pytest.raises(InputError) as err:
+        description_from_text(text.replace(old, new))
+    assert message in str(err.value)

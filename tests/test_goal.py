@@ -264,3 +264,4 @@ def test_a_transfer_between_different_regions_is_refused():
     target = dataclasses.replace(source, domain=dataclasses.replace(source.domain, reach={"x": (-math.inf, -1.0)}))
     assert compatibility_problems(source, source) == []
     assert any("reach regions" in p for p in compatibility_problems(source, target))
+
