@@ -192,7 +192,7 @@ def test_explore_repeats_is_off_unless_the_domain_or_the_command_line_sets_it(tm
     from qreason.records import ExecutionSettings
 
     assert domain_settings(get_task("cartpole"), LearnerSettings()).execution.explore_repeats is None  # never
-    assert domain_settings(get_task("mountaincar"), LearnerSettings()).execution.explore_repeats == 4
+    assert domain_settings(get_task("mountaincar"), LearnerSettings()).execution.explore_repeats == 3
     off = LearnerSettings(execution=ExecutionSettings(explore_repeats=0))  # --explore-repeats 0 wins
     assert domain_settings(get_task("mountaincar"), off).execution.explore_repeats == 0
     assert main(["train", "--explore-repeats", "-1", "--episodes", "3", "--out", str(tmp_path / "r")]) == 2
