@@ -146,6 +146,9 @@ class Domain:
                 raise InputError(f"domain: derivative chain {x}' = {y} names an unobserved variable {x}")
         if not self.dt_s > 0:
             raise InputError(f"domain: dt_s must be > 0, got {self.dt_s}")
+        if len(self.controls) > 1 and any(c.effort != "none" for c in self.controls):
+            raise InputError("domain: effort is supported for a domain with one control (the fields are fitted on "
+                             "the first); remove effort or the other controls")
 
     @property
     def names(self) -> tuple[str, ...]:

@@ -100,6 +100,26 @@ class ControlTranslation:
     jump_through_zero: bool = True
     least: bool = False
 
+    def __post_init__(self) -> None:
+        if self.least and not self.low < 0.0 < self.high:
+            raise ValueError(f"a control that costs effort is scaled about 0: its range [{self.low}, {self.high}] "
+                             "must hold 0")
+
+    def toward(self, current: float, direction: int, share: float) -> float:
+        """:meth:`next_value` towards ``share`` of the limit in ``direction`` (the least control that
+        does the job): bang-bang goes straight there, a rate-limited control moves there at its rate
+        (down as well as up); ``std`` keeps the control as :meth:`next_value` does."""
+        if direction == 0 or share >= 1.0:
+            return self.next_value(current, direction)
+        limit = (self.high if direction > 0 else self.low) * share
+        if self.rate_per_step is None:
+            return limit
+        start = current
+        if self.jump_through_zero and current * direction < 0:
+            start = 0.0
+        step = min(max(limit - start, -self.rate_per_step), self.rate_per_step)
+        return min(max(start + step, self.low), self.high)
+
     def next_value(self, current: float, direction: int) -> float:
         """The control after one step in ``direction`` (``+1``, ``0`` or ``-1``) from ``current``."""
         if direction == 0:
@@ -279,9 +299,9 @@ class Executor:
         if any(tr.least and action.direction(name) for name, tr in self.controls.items()):
             share = self.least_share(values, goal)
             if share < 1.0:  # the least share: the same action towards limits scaled about 0 (rate limits kept)
-                controls = {name: (replace(tr, low=tr.low * share, high=tr.high * share) if tr.least else tr)
-                            .next_value(current_controls.get(name, 0.0), action.direction(name))
-                            for name, tr in self.controls.items()}
+                controls = {name: (tr.toward(current_controls.get(name, 0.0), action.direction(name), share)
+                                   if tr.least else u) for (name, tr), u in zip(self.controls.items(),
+                                                                                controls.values(), strict=True)}
         return Decision(action, controls, scores, tuple(terms))
 
     def step_time(self, values: Mapping[str, float], goal: StepGoal, share: float = 1.0) -> float:

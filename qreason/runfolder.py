@@ -231,10 +231,11 @@ def _padded(values: np.ndarray, length: int) -> np.ndarray:
 def _figures(learner: Learner, folder: Path) -> None:
     from qreason.plots.learning import plot_episode_strip, plot_learning_curve
 
+    done = "reached" if learner.task.domain.reach else "balanced"  # what a successful episode did
     plot_learning_curve(
         [s.reward for s in learner.summaries], [s.balanced for s in learner.summaries],
         folder / "learning_curve.png", experimentation_episodes=learner.experiment_episodes,
-        title=f"{learner.task.name}, seed {learner.settings.seed}",
+        title=f"{learner.task.name}, seed {learner.settings.seed}", success_label=done,
     )
     if learner.induction is not None:
         from qreason.plots.model import plot_model
@@ -244,7 +245,7 @@ def _figures(learner: Learner, folder: Path) -> None:
         summary = learner.summaries[-1]
         draw_episode(learner, summary.episode, folder / "episode_last.png",
                      f"{learner.task.name}, seed {learner.settings.seed}: episode {summary.episode} "
-                     f"({summary.kind}{', balanced' if summary.balanced else ''})")
+                     f"({summary.kind}{', ' + done if summary.balanced else ''})")
     render = learner.task.render
     if render is not None and learner.traces:
         obs = learner.traces[-1].observations

@@ -235,3 +235,23 @@ def test_the_least_share_keeps_a_rate_limit_and_needs_a_neutral_zero():
     assert u == pytest.approx(share)
     with pytest.raises(InputError, match="effort is scaled about a neutral 0"):
         ControlVariable("u", "", 1.0, 3.0, neutral=2.0, effort="quadratic")
+
+
+def test_the_least_share_moves_a_rate_limited_control_down_at_its_rate_too():
+    tr = ControlTranslation(-1.0, 1.0, rate_per_step=0.1, least=True)
+    assert tr.toward(1.0, +1, 0.1) == pytest.approx(0.9)  # towards 0.1, one rate step at a time
+    assert tr.toward(0.15, +1, 0.1) == pytest.approx(0.1)
+    assert tr.toward(-0.5, +1, 0.3) == pytest.approx(0.1)  # a reversal starts from 0
+    assert ControlTranslation(-1.0, 1.0, least=True).toward(-1.0, +1, 0.2) == pytest.approx(0.2)
+    assert tr.toward(0.7, 0, 0.1) == pytest.approx(0.7)  # std keeps it
+    with pytest.raises(ValueError, match="scaled about 0"):
+        ControlTranslation(1.0, 3.0, least=True)
+
+
+def test_effort_is_refused_on_a_domain_with_several_controls():
+    from qreason.domain import ControlVariable, Domain, Variable
+    from qreason.errors import InputError
+
+    controls = (ControlVariable("u", "", -1.0, 1.0, effort="quadratic"), ControlVariable("w", "", -1.0, 1.0))
+    with pytest.raises(InputError, match="effort is supported for a domain with one control"):
+        Domain((Variable("x"), Variable("v")), (("x", "v"), ("v", "a")), controls)

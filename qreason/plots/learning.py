@@ -20,11 +20,13 @@ def learning_curve_figure(
     experimentation_episodes: int = 0,
     references: dict[str, float] | None = None,
     title: str = "",
+    success_label: str = "balanced",
 ) -> Figure:
     """Episode reward against episode; balanced episodes filled, the others hollow.
 
     :param experimentation_episodes: the first episodes of random experimentation (shaded).
     :param references: label -> reward drawn as horizontal lines (e.g. the optimal bound).
+    :param success_label: what a successful episode is called in the legend (``reached`` for a reach goal).
     """
     rewards = np.asarray(episode_rewards, dtype=float)
     episodes = np.arange(1, len(rewards) + 1)
@@ -34,10 +36,9 @@ def learning_curve_figure(
     if experimentation_episodes:
         ax.axvspan(0.5, experimentation_episodes + 0.5, color="0.92", label="experimentation")
     ax.plot(episodes, rewards, color="tab:blue", lw=1.0)
-    ax.scatter(episodes[ok], rewards[ok], color="tab:blue", s=18, label="balanced", zorder=3)
-    ax.scatter(
-        episodes[~ok], rewards[~ok], facecolors="white", edgecolors="tab:blue", s=18, label="not balanced", zorder=3
-    )
+    ax.scatter(episodes[ok], rewards[ok], color="tab:blue", s=18, label=success_label, zorder=3)
+    ax.scatter(episodes[~ok], rewards[~ok], facecolors="white", edgecolors="tab:blue", s=18,
+               label=f"not {success_label}", zorder=3)
     for i, (label, value) in enumerate(sorted((references or {}).items())):
         ax.axhline(value, color=f"C{i + 2}", ls="--", lw=1.0, label=f"{label} ({value:.3f})")
     ax.set_xlabel("episode")
@@ -57,11 +58,11 @@ def plot_learning_curve(
     experimentation_episodes: int = 0,
     references: dict[str, float] | None = None,
     title: str = "",
+    success_label: str = "balanced",
 ) -> Path:
     """Draw :func:`learning_curve_figure` to ``path`` (atomically; the format from the suffix)."""
-    return atomic_savefig(
-        learning_curve_figure(episode_rewards, balanced, experimentation_episodes, references, title), path, dpi=110
-    )
+    return atomic_savefig(learning_curve_figure(episode_rewards, balanced, experimentation_episodes, references,
+                                                title, success_label), path, dpi=110)
 
 
 def episode_strip_figure(frames: Sequence[np.ndarray], times_s: Sequence[float]) -> Figure:
