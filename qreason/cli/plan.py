@@ -47,7 +47,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--from", dest="init", metavar="STATE", required=True, help="initial state, e.g. -180/zero"
     )
-    p.add_argument("--to", dest="goal", metavar="STATE", required=True, help="goal state, e.g. 0/zero")
+    p.add_argument("--to", dest="goal", metavar="STATE", required=True, action="append",
+                   help="goal state, e.g. 0/zero; repeat for a set of goal states (a region: a plan ends at the "
+                   "first it enters)")
     p.add_argument("--depth", type=int, default=12, help="most steps a plan may take (default: 12)")
     p.add_argument(
         "--rules", metavar="DIR", default=None, help="use this rules folder instead of the shipped one"
@@ -82,11 +84,14 @@ def run(args: argparse.Namespace) -> int:
     from qreason.planner import Planner
 
     planner = Planner(args.rules, facts=args.facts, time_limit=time_limit(args))
-    init, goal = planner.resolve(args.init), planner.resolve(args.goal)
-    plans = planner.plans(init, goal, args.depth)
-    knowledge = planner.knowledge(goal)
+    init = planner.resolve(args.init)
+    goals = sorted(dict.fromkeys(planner.resolve(g) for g in args.goal))  # each checked: one-line error if unknown
+    target: str | frozenset[str] = goals[0] if len(goals) == 1 else frozenset(goals)
+    goal = " | ".join(goals)
+    plans = planner.plans(init, target, args.depth)
+    knowledge = planner.knowledge(target)
     if not plans:
-        if init == goal:
+        if init in goals:
             raise NoPlanError(f"{init} is already the goal; a plan takes at least one step and never returns")
         raise NoPlanError(
             f"no plan from {init} to {goal} in 1..{args.depth} steps ({len(knowledge.edges)} usable "
@@ -94,7 +99,8 @@ def run(args: argparse.Namespace) -> int:
             "more transitions"
         )
     shown = plans if args.limit is None else plans[: args.limit]
-    sys.stdout.write(format_plans(args.format, shown, len(plans), init, goal, args.depth, knowledge))
+    sys.stdout.write(format_plans(args.format, shown, len(plans), init, goals[0] if len(goals) == 1 else goals,
+                                  args.depth, knowledge))
     more = f"; printed {len(shown)} (--limit)" if len(shown) < len(plans) else ""
     lengths = f"{len(plans[0])}..{len(plans[-1])}" if len(plans[-1]) > len(plans[0]) else f"{len(plans[0])}"
     noun = "plan" if len(plans) == 1 else "plans"
@@ -110,7 +116,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def format_plans(
-    fmt: str, plans: list[Plan], count: int, init: str, goal: str, depth: int, knowledge: Knowledge
+    fmt: str, plans: list[Plan], count: int, init: str, goal: str | list[str], depth: int, knowledge: Knowledge
 ) -> str:
     """The plans as text (one a line), JSON or ASP facts.
 
@@ -118,7 +124,7 @@ def format_plans(
     :param plans: the plans to print (canonical order).
     :param count: how many plans there are in all.
     :param init: the initial state.
-    :param goal: the goal state.
+    :param goal: the goal state, or the goal states (a list in JSON, ``a | b`` in text).
     :param depth: the depth asked for.
     :param knowledge: the usable transitions (for JSON).
     """
@@ -135,9 +141,8 @@ def format_plans(
             "plans": [p.to_dict() for p in plans],
         }
         return json.dumps(doc, indent=2) + "\n"
-    lines = [
-        f"% {count} plans from {init} to {goal} in 1..{depth} steps; plan(P,K,From,To,Action), assumed(P,K)"
-    ]
+    to = goal if isinstance(goal, str) else " | ".join(goal)
+    lines = [f"% {count} plans from {init} to {to} in 1..{depth} steps; plan(P,K,From,To,Action), assumed(P,K)"]
     for i, plan in enumerate(plans, start=1):
         for k, step in enumerate(plan.steps, start=1):
             lines.append(

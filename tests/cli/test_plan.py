@@ -106,3 +106,18 @@ def test_draw(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
                       "--from", "-180..-89.94/zero", "--to", "0/zero", "--draw", str(path))  # fmt: skip
     assert code == 0 and path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert [p.name for p in tmp_path.iterdir()] == ["plans.png"]  # no temporary file left
+
+
+def test_several_goal_states_plan_to_the_first_entered(capsys: pytest.CaptureFixture[str]) -> None:
+    one = Planner(facts=[GOLDEN / "fig3.lp"]).plans("-180/zero", "0/zero", 12)
+    near = "-89.94..0/pos"  # a state the plans to 0/zero pass
+    assert any(near in p.states for p in one)
+    code, out, _ = _run(capsys, *FIG3, "--from", "-180/zero", "--to", "0/zero", "--to", near, "--depth", "12",
+                        "--format", "json")
+    doc = json.loads(out)
+    assert code == 0 and doc["goal"] == sorted(["0/zero", near])
+    ends = {p["states"][-1] for p in doc["plans"]}
+    assert near in ends and ends <= {"0/zero", near}
+    assert all(s not in ("0/zero", near) for p in doc["plans"] for s in p["states"][:-1])  # stops at the first
+    code, _, err = _run(capsys, *FIG3, "--from", "-180/zero", "--to", "0/zero", "--to", "9/zero")
+    assert code == 2 and "unknown state '9/zero'" in err and len(err.strip().splitlines()) == 1
