@@ -104,8 +104,9 @@ from typing import Any
 
 from qreason.defaults import MAX_EPISODE_STEPS
 from qreason.description import REF, DescribedTask, DomainDescription, domain_settings, no_plant
-from qreason.domain import EFFORTS, ControlVariable, Domain, Variable
+from qreason.domain import ControlVariable, Domain, Variable
 from qreason.errors import InputError
+from qreason.estimator import check_sensor_noise
 from qreason.expression import Expression, number
 from qreason.goalfile import check_keys, parse_goal, table, variable_values
 from qreason.io import decode_utf8
@@ -241,7 +242,7 @@ def parse_description(data: Mapping[str, Any], source: str | None = None) -> Dom
     if not isinstance(summary, str):
         raise InputError(f"description: expected one line of text, got {summary!r}")
     settings = _settings(data)
-    _check_sensor_noise(settings.get("learner", {}).get("sensor_noise"), domain)
+    check_sensor_noise(settings.get("learner", {}).get("sensor_noise") or (), domain, "learner.sensor_noise")
     return DomainDescription(domain, observe, plant, task_fields, settings, source, summary.strip(),
                              reference=_reference(data, source))
 
@@ -268,8 +269,6 @@ def _controls(raw: Any) -> tuple[ControlVariable, ...]:
         if not isinstance(c, dict):
             raise InputError(f"controls[{i}]: expected a table, got {c!r}")
         check_keys(c, ("name", "unit", "low", "high", "neutral", "deadband", "effort"), where)
-        if c.get("effort", "none") not in EFFORTS:
-            raise InputError(f"{where}effort: expected one of {', '.join(EFFORTS)}, got {c.get('effort')!r}")
         if not isinstance(c.get("name"), str) or not c["name"].isidentifier():
             raise InputError(f"{where}name: expected a name like u, got {c.get('name')!r}")
         for key in ("low", "high"):
@@ -281,8 +280,12 @@ def _controls(raw: Any) -> tuple[ControlVariable, ...]:
         neutral = number(c.get("neutral", 0.0), where + "neutral")
         if not low <= neutral <= high:
             raise InputError(f"{where}neutral: {neutral} lies outside [{low}, {high}]")
-        out.append(ControlVariable(c["name"], str(c.get("unit", "")), low, high, neutral,
-                                   number(c.get("deadband", 0.0), where + "deadband"), c.get("effort", "none")))
+        deadband = number(c.get("deadband", 0.0), where + "deadband")
+        try:  # its effort is checked by ControlVariable itself
+            out.append(ControlVariable(c["name"], str(c.get("unit", "")), low, high, neutral, deadband,
+                                       c.get("effort", "none")))
+        except InputError as exc:
+            raise InputError(f"{where}effort: {exc}") from exc
     return tuple(out)
 
 
@@ -311,21 +314,6 @@ def _plant(raw: Mapping[str, Any]) -> dict[str, Any]:
     if not isinstance(raw.get("kwargs", {}), dict):
         raise InputError(f"plant.kwargs: expected a table, got {raw['kwargs']!r}")
     return dict(raw)
-
-
-def _check_sensor_noise(noise: Any, domain: Domain) -> None:
-    """``[learner] sensor_noise`` names variables of the domain, and no velocity without its position
-    (what :meth:`qreason.estimator.StateEstimator.for_task` would refuse at the first episode)."""
-    if not noise:
-        return
-    names = dict(noise) if isinstance(noise, Mapping) else dict(noise)
-    for name in names:
-        if name not in domain.names:
-            raise InputError(f"learner.sensor_noise.{name}: not a variable; known: {', '.join(domain.names)}")
-    for x, v in domain.derivatives:
-        if v in names and x not in names:
-            raise InputError(f"learner.sensor_noise.{v}: given without its position {x}; the filter runs on a "
-                             f"chain's position (and velocity): give {x}'s noise too")
 
 
 def _settings(data: Mapping[str, Any]) -> dict[str, dict[str, Any]]:

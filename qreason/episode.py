@@ -152,10 +152,7 @@ class PlannedEpisode:
         """Plan from ``current`` at step ``t`` (the goal itself: hold it; no plan: none in force)."""
         self.plan, self.record, self.idx, self.entered = None, None, 0, t
         if current in self.goal_states:
-            if self.reach:
-                self.arrived = True
-            else:
-                self.holding = True
+            self._at_goal()
             return
         preferred = self.preferred
         if t == 0 and preferred and preferred[0] == current and len(preferred) > 1:
@@ -217,23 +214,26 @@ class PlannedEpisode:
         else:
             self.u = np.array([self.rng.choice([c.low, c.high]) for c in controls])
 
+    def _at_goal(self) -> None:
+        """In a goal state: hold a held goal; a reach goal goes on until the region itself is entered,
+        aiming as the last step did."""
+        if self.reach:
+            self.arrived = True
+        else:
+            self.holding = True
+
     def _reached_goal(self, reached: int) -> None:
         assert self.record is not None
         self.record.outcome, self.record.reached = "goal", reached
-        if self.reach:  # on until the region itself is entered, aiming as the last step did
-            self.plan, self.arrived = None, True
-        else:
-            self.plan, self.holding = None, True
+        self.plan = None
+        self._at_goal()
 
     def _advance(self, state: str, nxt: np.ndarray, t: int) -> None:
         """Compare one state the system passed with the plan in force."""
         plan = self.plan
         if self.holding or plan is None:
             if state in self.goal_states and not self.holding:
-                if self.reach:
-                    self.arrived = True
-                else:
-                    self.holding = True
+                self._at_goal()
             return
         if state in plan.states[self.idx + 1 :]:  # the next state of the plan, or one further on
             self.idx, self.entered = plan.states.index(state, self.idx + 1), t + 1
@@ -411,7 +411,7 @@ class PlannedEpisode:
                 self.observe(nxt)
             elif in_region(self.task.domain.reach, self.names, nxt):  # entered: the goal reached, the episode ends
                 if self.record is not None and self.plan is not None:
-                    self.record.outcome, self.record.reached = "goal", len(self.plan.states) - 1
+                    self._reached_goal(len(self.plan.states) - 1)
                 trace.end_at(t + 1, terminated=False)
                 return trace
         self.finish()

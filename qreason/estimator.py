@@ -30,16 +30,17 @@ rad/s^2; 1e3: 3.3, 1e5: 2.9), the position error 0.24 deg from 1 deg of noise.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
 
+from qreason.domain import Domain
 from qreason.errors import InputError
 from qreason.executor import Chain
 from qreason.task import Task, terminated, true_observation
 
-__all__ = ["JERK", "ChainFilter", "StateEstimator", "EstimatingPlant"]
+__all__ = ["JERK", "ChainFilter", "StateEstimator", "EstimatingPlant", "check_sensor_noise"]
 
 #: The white jerk's spectral density of the constant-acceleration model (position units^2 / s^5).
 JERK = 1.0e4
@@ -128,14 +129,7 @@ class StateEstimator:
             without its position.
         """
         domain = task.domain
-        unknown = sorted(set(noise) - set(domain.names))
-        if unknown:
-            raise InputError(f"sensor_noise names {', '.join(unknown)}, not a variable of the domain "
-                             f"({', '.join(domain.names)})")
-        orphans = sorted(c.velocity for c in chains if c.velocity in noise and c.position not in noise)
-        if orphans:
-            raise InputError(f"sensor_noise gives {', '.join(orphans)} without its position: the filter runs on a "
-                             "chain's position (and velocity); give the position's noise too")
+        check_sensor_noise(noise, domain)
         filters = []
         for chain in chains:
             if chain.position not in noise:
@@ -210,3 +204,21 @@ class EstimatingPlant:
         if name == "plant":
             raise AttributeError(name)
         return getattr(self.plant, name)
+
+
+def check_sensor_noise(names: Iterable[str], domain: Domain, where: str = "sensor_noise") -> None:
+    """Refuse sensor noise given for a variable the domain does not have, or for a velocity without
+    its position (the filter runs on a chain's position, and its velocity where read).
+
+    :param names: the variables the noise is given for.
+    :param where: the setting named in the one-line error (``learner.sensor_noise`` in a description).
+    :raises InputError: the first such variable.
+    """
+    given = set(names)
+    for name in sorted(given):
+        if name not in domain.names:
+            raise InputError(f"{where}.{name}: not a variable of the domain ({', '.join(domain.names)})")
+    for x, v in domain.derivatives:
+        if v in given and x not in given:
+            raise InputError(f"{where}.{v}: given without its position {x}: the filter runs on a chain's position, "
+                             f"so {v} without its position is not filtered; give {x}'s noise too")

@@ -29,15 +29,10 @@ from qreason.domain import Domain
 from qreason.quantity import QValue
 from qreason.statespace import QualitativeState, StateSpace
 
-__all__ = ["Region", "in_region", "region_rows", "value_inside", "goal_states", "goal_kind", "held_values"]
+__all__ = ["Region", "in_region", "region_rows", "value_inside", "goal_states", "held_values"]
 
 #: variable -> (lowest, highest) value of a reach goal's region (either may be infinite)
 Region = Mapping[str, tuple[float, float]]
-
-
-def goal_kind(domain: Domain) -> str:
-    """``reach`` when the domain's goal is a region, else ``held``."""
-    return "reach" if domain.reach else "held"
 
 
 def in_region(region: Region, names: Sequence[str], row: Sequence[float] | np.ndarray) -> bool:

@@ -14,7 +14,7 @@ from collections.abc import Iterable, Mapping
 
 from qreason.defaults import PAST_BAND
 from qreason.executor import StepGoal
-from qreason.goal import held_values
+from qreason.goal import held_values, value_inside
 from qreason.quantity import QuantitySpace, QValue
 from qreason.records import Pair
 from qreason.statespace import QualitativeState, StateSpace
@@ -94,15 +94,15 @@ def region_goal(space: StateSpace, region: Mapping[str, tuple[float, float]], sr
         if qs.variable not in region:
             continue
         low, high = region[qs.variable]
-        if low <= v.lo and v.hi <= high:
+        if value_inside(v, low, high):
             continue
+        # just past the threshold it must cross (a landmark there counts as inside: its band straddles it)
+        up = v.lo < low
+        past = low + PAST_BAND * qs.band if up else high - PAST_BAND * qs.band
         if qs.velocity or qs.variable in velocity_names:
-            velocities[qs.variable] = (low + PAST_BAND * qs.band) if v.hi <= low or v.lo < low else \
-                (high - PAST_BAND * qs.band)
-        elif v.lo < low:  # just past the threshold (a landmark there counts as inside: its band straddles it)
-            positions[qs.variable] = (low + PAST_BAND * qs.band, 1)
+            velocities[qs.variable] = past
         else:
-            positions[qs.variable] = (high - PAST_BAND * qs.band, -1)
+            positions[qs.variable] = (past, 1 if up else -1)
     return StepGoal(positions, velocities)
 
 

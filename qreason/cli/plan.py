@@ -86,6 +86,7 @@ def run(args: argparse.Namespace) -> int:
     planner = Planner(args.rules, facts=args.facts, time_limit=time_limit(args))
     init = planner.resolve(args.init)
     goals = sorted(dict.fromkeys(planner.resolve(g) for g in args.goal))  # each checked: one-line error if unknown
+    named: str | list[str] = goals[0] if len(goals) == 1 else goals  # as the output names the goal
     target: str | frozenset[str] = goals[0] if len(goals) == 1 else frozenset(goals)
     goal = " | ".join(goals)
     plans = planner.plans(init, target, args.depth)
@@ -99,8 +100,7 @@ def run(args: argparse.Namespace) -> int:
             "more transitions"
         )
     shown = plans if args.limit is None else plans[: args.limit]
-    sys.stdout.write(format_plans(args.format, shown, len(plans), init, goals[0] if len(goals) == 1 else goals,
-                                  args.depth, knowledge))
+    sys.stdout.write(format_plans(args.format, shown, len(plans), init, named, args.depth, knowledge))
     more = f"; printed {len(shown)} (--limit)" if len(shown) < len(plans) else ""
     lengths = f"{len(plans[0])}..{len(plans[-1])}" if len(plans[-1]) > len(plans[0]) else f"{len(plans[0])}"
     noun = "plan" if len(plans) == 1 else "plans"
