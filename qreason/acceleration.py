@@ -22,7 +22,7 @@ import numpy as np
 
 from qreason.errors import InputError
 
-__all__ = ["AccelerationField"]
+__all__ = ["AccelerationField", "FieldSums"]
 
 
 @dataclass(frozen=True)
@@ -72,45 +72,9 @@ class AccelerationField:
         :param min_samples: the fewest samples a bin's line is fitted on.
         :param bounds: the range covered by a linear position (default: the samples' range).
         """
-        pos = np.asarray(position, dtype=float)
-        acc = np.asarray(acceleration, dtype=float)
-        u = np.asarray(control, dtype=float)
-        if not (pos.shape == acc.shape == u.shape and pos.ndim == 1):
-            raise InputError("acceleration field: position, acceleration and control must be 1-D of one length")
-        keep = np.isfinite(pos) & np.isfinite(acc) & np.isfinite(u)
-        pos, acc, u = pos[keep], acc[keep], u[keep]
-        if len(pos) < max(min_samples, 3) or np.ptp(u) <= 0:
-            raise InputError(
-                f"acceleration field needs at least {max(min_samples, 3)} finite samples with a varying "
-                "control; collect more experimentation episodes"
-            )
-        if period is not None:
-            low, width = -period / 2.0, period / bins
-        else:
-            lo, hi = bounds if bounds is not None else (float(pos.min()), float(pos.max()))
-            hi = max(hi, lo + 1e-9)
-            low, width = lo, (hi - lo) / bins
-        index = np.floor((pos - low) / width).astype(int)
-        index = np.mod(index, bins) if period is not None else np.clip(index, 0, bins - 1)
-        members = [np.flatnonzero(index == b) for b in range(bins)]
-        b0, b1, counts = [], [], []
-        global_line = _line(acc, u)
-        for b in range(bins):
-            chosen = members[b]
-            radius = 0
-            while (len(chosen) < min_samples or np.ptp(u[chosen]) <= 0) and radius < bins:
-                radius += 1
-                window = range(b - radius, b + radius + 1)
-                if period is not None:
-                    around = sorted({k % bins for k in window})
-                else:
-                    around = [k for k in window if 0 <= k < bins]
-                chosen = np.concatenate([members[k] for k in around])
-            line = _line(acc[chosen], u[chosen]) if len(chosen) >= 3 and np.ptp(u[chosen]) > 0 else global_line
-            b0.append(line[0])
-            b1.append(line[1])
-            counts.append(int(len(chosen)))
-        return cls(low, width, tuple(b0), tuple(b1), tuple(counts), float(u_limits[0]), float(u_limits[1]), period)
+        sums = FieldSums.for_samples(position, u_limits, period, bins, bounds)
+        sums.add(position, acceleration, control)
+        return sums.field(min_samples)
 
     @property
     def bins(self) -> int:
@@ -178,8 +142,150 @@ class AccelerationField:
         return min(max((acceleration - b0) / b1, self.u_low), self.u_high)
 
 
-def _line(acc: np.ndarray, u: np.ndarray) -> tuple[float, float]:
-    """Least-squares ``acc ~ b0 + b1 u``."""
-    design = np.column_stack([np.ones_like(u), u])
-    coef, *_ = np.linalg.lstsq(design, acc, rcond=None)
-    return float(coef[0]), float(coef[1])
+class FieldSums:
+    """Per-bin sums of the samples an :class:`AccelerationField` is fitted on, extended sample by sample.
+
+    Each bin keeps its count, the smallest and largest control, and the sums of ``u``, ``a``,
+    ``u^2`` and ``u a`` (``u`` measured from the middle of the control's range in half-ranges, so
+    that the sums do not cancel); a bin's line (and a window's, where it borrows from its
+    neighbours) is the least-squares line of those sums. Adding the new samples costs what they
+    cost, and the field is the same as one fitted on all samples at once up to rounding.
+
+    :param low: the position at the left edge of the first bin.
+    :param bin_width: width of a bin.
+    :param bins: number of bins.
+    :param period: the period of a circular position, ``None`` for a linear one.
+    :param u_limits: the control's range.
+    """
+
+    def __init__(self, low: float, bin_width: float, bins: int, period: float | None,
+                 u_limits: tuple[float, float]) -> None:
+        self.low, self.bin_width, self.bins, self.period = low, bin_width, bins, period
+        self.u_limits = (float(u_limits[0]), float(u_limits[1]))
+        self.u_mid = 0.5 * (self.u_limits[0] + self.u_limits[1])
+        self.u_half = 0.5 * (self.u_limits[1] - self.u_limits[0]) or 1.0
+        self.n = 0  # samples added (finite or not)
+        self.count = np.zeros(bins)
+        self.sums = np.zeros((4, bins))  # u, a, u^2, u a (u in half-ranges from the middle)
+        self.u_min = np.full(bins, np.inf)
+        self.u_max = np.full(bins, -np.inf)
+
+    @classmethod
+    def for_samples(cls, position: np.ndarray, u_limits: tuple[float, float], period: float | None = None,
+                    bins: int = 36, bounds: tuple[float, float] | None = None) -> FieldSums:
+        """Empty sums with the bins :meth:`AccelerationField.fit` uses for these positions.
+
+        :param position: the positions (only their range matters, for a linear position without ``bounds``).
+        :param u_limits: the control's range.
+        :param period: the period of a circular position.
+        :param bins: number of bins.
+        :param bounds: the range covered by a linear position (default: the positions' range).
+        """
+        if period is not None:
+            return cls(-period / 2.0, period / bins, bins, period, u_limits)
+        if bounds is not None:
+            lo, hi = float(bounds[0]), float(bounds[1])
+        else:
+            pos = np.asarray(position, dtype=float)
+            pos = pos[np.isfinite(pos)]
+            lo, hi = (float(pos.min()), float(pos.max())) if pos.size else (0.0, 1.0)
+        hi = max(hi, lo + 1e-9)
+        return cls(lo, (hi - lo) / bins, bins, None, u_limits)
+
+    @classmethod
+    def brought_up(cls, sums: FieldSums | None, position: np.ndarray, acceleration: np.ndarray,
+                   control: np.ndarray, u_limits: tuple[float, float], period: float | None = None,
+                   bounds: tuple[float, float] | None = None) -> FieldSums:
+        """``sums`` with the samples past the ones it holds added: the samples are those it was fed
+        before, and more. New sums over every sample where there are none, or the bins changed.
+
+        :param sums: the sums so far, or ``None``.
+        :param position: every sample's position (the first ``sums.n`` already added).
+        :param acceleration: every sample's acceleration.
+        :param control: every sample's control.
+        :param u_limits: the control's range.
+        :param period: the period of a circular position.
+        :param bounds: the range covered by a linear position (default: the positions' range).
+        """
+        fresh = cls.for_samples(position, u_limits, period, bounds=bounds)
+        if sums is None or sums.n > len(position) or (sums.low, sums.bin_width, sums.period, sums.u_limits) != (
+                fresh.low, fresh.bin_width, fresh.period, fresh.u_limits):
+            sums = fresh
+        rows = slice(sums.n, len(position))
+        sums.add(position[rows], acceleration[rows], control[rows])
+        return sums
+
+    def add(self, position: np.ndarray, acceleration: np.ndarray, control: np.ndarray) -> None:
+        """Add samples (those with a non-finite value are left out)."""
+        pos = np.asarray(position, dtype=float)
+        acc = np.asarray(acceleration, dtype=float)
+        u = np.asarray(control, dtype=float)
+        if not (pos.shape == acc.shape == u.shape and pos.ndim == 1):
+            raise InputError("acceleration field: position, acceleration and control must be 1-D of one length")
+        self.n += len(pos)
+        keep = np.isfinite(pos) & np.isfinite(acc) & np.isfinite(u)
+        pos, acc, u = pos[keep], acc[keep], u[keep]
+        index = np.floor((pos - self.low) / self.bin_width).astype(int)
+        index = np.mod(index, self.bins) if self.period is not None else np.clip(index, 0, self.bins - 1)
+        v = (u - self.u_mid) / self.u_half
+        self.count += np.bincount(index, minlength=self.bins)
+        for row, w in enumerate((v, acc, v * v, v * acc)):
+            self.sums[row] += np.bincount(index, weights=w, minlength=self.bins)
+        np.minimum.at(self.u_min, index, u)
+        np.maximum.at(self.u_max, index, u)
+
+    def field(self, min_samples: int = 20) -> AccelerationField:
+        """The field of the samples added: per bin the line of its sums, widened to its neighbours until
+        ``min_samples`` with a varying control are found.
+
+        :raises InputError: fewer than ``max(min_samples, 3)`` finite samples, or a constant control.
+        """
+        total = int(self.count.sum())
+        if total < max(min_samples, 3) or not self.u_max.max() > self.u_min.min():
+            raise InputError(
+                f"acceleration field needs at least {max(min_samples, 3)} finite samples with a varying "
+                "control; collect more experimentation episodes"
+            )
+        bins = self.bins
+        everything = range(bins)
+        global_line = self._line(everything)
+        b0, b1, counts = [], [], []
+        for b in range(bins):
+            chosen: list[int] | range = [b]
+            radius = 0
+            while not self._enough(chosen, min_samples) and radius < bins:
+                radius += 1
+                window = range(b - radius, b + radius + 1)
+                if self.period is not None:
+                    chosen = sorted({k % bins for k in window})
+                else:
+                    chosen = [k for k in window if 0 <= k < bins]
+            n = int(self.count[list(chosen)].sum())
+            line = self._line(chosen) if n >= 3 and self._varies(chosen) else global_line
+            b0.append(line[0])
+            b1.append(line[1])
+            counts.append(n)
+        return AccelerationField(self.low, self.bin_width, tuple(b0), tuple(b1), tuple(counts),
+                                 self.u_limits[0], self.u_limits[1], self.period)
+
+    def _varies(self, chosen: list[int] | range) -> bool:
+        sel = list(chosen)
+        return bool(self.u_max[sel].max() > self.u_min[sel].min())
+
+    def _enough(self, chosen: list[int] | range, min_samples: int) -> bool:
+        return int(self.count[list(chosen)].sum()) >= min_samples and self._varies(chosen)
+
+    def _line(self, chosen: list[int] | range) -> tuple[float, float]:
+        """Least-squares ``a ~ b0 + b1 u`` of the samples in the ``chosen`` bins, from their sums."""
+        sel = list(chosen)
+        n = float(self.count[sel].sum())
+        sv, sa, svv, sva = (float(x) for x in self.sums[:, sel].sum(axis=1))
+        var = n * svv - sv * sv
+        if n <= 0:
+            return 0.0, 0.0
+        if var <= 1e-12 * max(n * svv, 1e-300):  # no spread in u: the mean acceleration, no slope
+            return sa / n, 0.0
+        slope_v = (n * sva - sv * sa) / var  # per half-range
+        intercept_v = (sa - slope_v * sv) / n  # at the middle of the range
+        slope = slope_v / self.u_half
+        return intercept_v - slope * self.u_mid, slope

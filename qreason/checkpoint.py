@@ -45,6 +45,7 @@ OLD_CHECKPOINT = "checkpoint.pkl"
 #: The classes a checkpoint (or an exported controller) may hold, by ``module.QualName``.
 ALLOWED: dict[str, type] = {class_name(c): c for c in (
     acceleration.AccelerationField,
+    acceleration.FieldSums,
     guard.Response,
     linearhold.LinearHold,
     memory.PlanMemory,
@@ -59,6 +60,10 @@ ALLOWED: dict[str, type] = {class_name(c): c for c in (
     switching.Bisection, switching.SwitchingLandmark,
     transitions.Action, transitions.TransitionTable,
 )}
+#: The names some of these classes had in the files of earlier versions (before qreason.inductionsettings).
+RENAMED: dict[str, type] = {"qreason.regions.InductionSettings": regions.InductionSettings,
+                            "qreason.regions.TreeOptions": regions.TreeOptions}
+ALLOWED.update(RENAMED)
 
 
 def _version() -> str:

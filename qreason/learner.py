@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from qreason.abstraction import abstract_trace
-from qreason.acceleration import AccelerationField
+from qreason.acceleration import AccelerationField, FieldSums
 from qreason.assembly import chains, hold_supported, make_executor, make_planner
 from qreason.delay import applied_controls
 from qreason.episode import PlannedEpisode
@@ -74,6 +74,7 @@ class Learner:
         self.fields: dict[str, AccelerationField] = {}
         self.top_speeds: dict[str, float] = {}
         self._speeds_seen: dict[str, tuple[int, float]] = {}  # traces counted into top_speeds, and their max
+        self._field_sums: dict[str, FieldSums] = {}  # per planned position, the samples its field holds
         self.linear_hold: LinearHold | None = None  # the goal's regulator when it holds an unplanned chain
         self._blas: Any = None  # threadpoolctl's view of the BLAS libraries, for the regulator's fits
         self.delay_estimate: int | None = None  # the actuator's delay estimated from the experiments
@@ -293,10 +294,9 @@ class Learner:
         """Refine the model with the new samples, rebuild the state space if it changed, abstract the
         new traces into transitions, refit the acceleration field.
 
-        The model is induced from every sample so far: the first time (and whenever the
-        variables' topology changed) from scratch, afterwards incrementally
-        (:meth:`~qreason.regions.Induction.extend`: only the new samples are labelled, the
-        regions are learned again from all labels).
+        The model is induced from every sample so far: the first time (and whenever the variables'
+        topology changed) from scratch, afterwards incrementally (:meth:`~qreason.regions.Induction.extend`:
+        only the new samples are labelled; the fields add only the new samples' sums).
         """
         domain = self.task.domain
         periods = {n: span for n in sorted(self._circular) if (span := domain.variable(n).span) is not None}
@@ -313,6 +313,7 @@ class Learner:
                                                                      delay_steps=self.delay_estimate))
         if self.induction is None or self.induction.settings != settings:
             self.samples = self._samples_of(self.traces, 0)
+            self._field_sums = {}  # new samples: every field from them again
             if len(self.samples) == 0 and self.traces:
                 caps = ", ".join(f"{v} = {x:g}" for v, x in self.task.speed_limits.items()) or "none"
                 raise InputError(f"no induction sample is left from {len(self.traces)} episodes: every step "
@@ -383,17 +384,16 @@ class Learner:
 
     def _fit_fields(self) -> None:
         """The reachable-acceleration field of every planned chain, and the top speeds seen."""
-        domain = self.task.domain
-        assert self.samples is not None
-        control = domain.controls[0]
+        domain, control, samples = self.task.domain, self.task.domain.controls[0], self.samples
+        assert samples is not None
         for chain in self.chains(planned_only=True):
             pos, vel = chain.position, chain.velocity
             var = domain.variable(pos)
             bounds = (var.low, var.high) if var.low is not None and var.high is not None else None
-            self.fields[pos] = AccelerationField.fit(
-                self.samples[pos], self.samples[chain.acceleration], self.samples[control.name],
-                (control.low, control.high), period=chain.period, bounds=bounds,
-            )
+            self._field_sums[pos] = FieldSums.brought_up(  # the field from the new samples only
+                self._field_sums.get(pos), samples[pos], samples[chain.acceleration], samples[control.name],
+                (control.low, control.high), chain.period, bounds)
+            self.fields[pos] = self._field_sums[pos].field()
             done, top = self._speeds_seen.get(vel, (0, -np.inf))  # a running max over the traces: exact
             top = max([top] + [float(np.abs(t.observations[:, domain.names.index(vel)]).max())
                                for t in self.traces[done:]])

@@ -43,7 +43,10 @@ import numpy as np
 from qreason.defaults import LOCAL_MODELS, PADE_ALPHA, PADE_K, PADE_LOCAL_MODEL, PADE_WEIGHTS, WEIGHTS
 from qreason.errors import InputError
 
-__all__ = ["LOCAL_MODELS", "WEIGHTS", "PadeOptions", "PadeResult", "circular_span", "tube_derivative"]
+__all__ = [
+    "LOCAL_MODELS", "WEIGHTS", "PadeOptions", "PadeResult", "circular_span", "select_neighbours", "tube_derivative",
+    "tube_signs",
+]
 
 _log = logging.getLogger(__name__)
 
@@ -167,7 +170,19 @@ def _neighbours(
 
     tree = cKDTree(points, boxsize=box if np.any(box > 0) else None)
     _, idx = tree.query(points[centers], k=want)
-    idx = np.asarray(idx).reshape(m, want)
+    return select_neighbours(np.asarray(idx).reshape(m, want), centers, k, groups)
+
+
+def select_neighbours(idx: np.ndarray, centers: np.ndarray, k: int, groups: np.ndarray | None) -> np.ndarray:
+    """The first ``k`` of each row of ``idx`` (nearest first) that is not its centre (nor of its group).
+
+    :param idx: ``(m, want)`` indices of each centre's nearest samples, nearest first.
+    :param centers: ``(m,)`` the centres' own indices.
+    :param k: neighbours per centre.
+    :param groups: group ids of every sample, or ``None``.
+    :returns: ``(m, k)`` indices, ``-1`` where fewer are left.
+    """
+    m, want = idx.shape
     if groups is None and want == k + 1 and np.all(idx[:, 0] == centers):
         return idx[:, 1:]  # the usual case: each point is its own nearest
     keep = idx != centers[:, None]
@@ -182,12 +197,14 @@ def _neighbours(
     return out
 
 
-def _offsets(values: np.ndarray, safe: np.ndarray, rows: np.ndarray, box: np.ndarray) -> list[np.ndarray]:
-    """Per column of ``values``: ``value[neighbour] - value[row]``, wrapped where ``box > 0``."""
-    diff = values[safe] - values[rows][:, None, :]
+def _offsets(values: np.ndarray, safe: np.ndarray, rows: np.ndarray, box: np.ndarray,
+             columns: list[int]) -> list[np.ndarray]:
+    """Per column ``j`` of ``columns``: ``values[neighbour, j] - values[row, j]``, wrapped where ``box[j] > 0``
+    (only the rows named are read: the cost is that of the tubes, not of every sample)."""
+    diff = values[safe][:, :, columns] - values[rows][:, None, columns]
     out = []
-    for j in range(values.shape[1]):
-        col = diff[:, :, j]
+    for c, j in enumerate(columns):
+        col = diff[:, :, c]
         if box[j] > 0:
             half = 0.5 * box[j]
             col = half - np.mod(half - col, box[j])
@@ -226,15 +243,14 @@ def _fit(
     var = np.full(n, np.nan)
     df = np.ones(n)
     ok = np.zeros(n, dtype=bool)
-    ordered = scaled[:, [along, *others]]  # x first
-    ordered_box = box[[along, *others]]
+    ordered = [along, *others]  # x first
     for start in range(0, n, _CHUNK_ROWS):
         chunk = slice(start, min(n, start + _CHUNK_ROWS))
         rows = centers[chunk]
         nb = idx[chunk]
         valid = nb >= 0
         safe = np.where(valid, nb, 0)
-        raw = [np.where(valid, off, 0.0) for off in _offsets(ordered, safe, rows, ordered_box)]
+        raw = [np.where(valid, off, 0.0) for off in _offsets(scaled, safe, rows, box, ordered)]
         spans = [np.abs(off).max(axis=1) for off in raw]
         reach = spans[0]  # the tube's reach along x
         # each offset relative to the tube's reach along it, in [-1, 1]: a well-conditioned system
@@ -329,6 +345,26 @@ def tube_derivative(
     if centers.ndim != 1 or (len(centers) and (centers.min() < 0 or centers.max() >= n)):
         raise InputError(f"rows must be indices into the {n} samples")
     idx = _neighbours(points, point_box, opts.k, use_groups, centers)
+    return tube_signs(scaled, scales, box, y, idx, along, opts, centers)
+
+
+def tube_signs(
+    scaled: np.ndarray, scales: np.ndarray, box: np.ndarray, y: np.ndarray, idx: np.ndarray, along: int,
+    opts: PadeOptions, centers: np.ndarray,
+) -> PadeResult:
+    """The slopes, their p-values and signs at ``centers`` from their tubes' members ``idx``.
+
+    :param scaled: ``(n, d)`` every sample's inputs scaled as :func:`tube_derivative` scales them.
+    :param scales: per input, its original units per scaled unit.
+    :param box: per input, its periodic box in scaled units (0: linear).
+    :param y: ``(n,)`` the dependent variable.
+    :param idx: ``(m, k)`` each centre's tube members (``-1``: none).
+    :param along: the input the derivative is taken along.
+    :param opts: the method's settings.
+    :param centers: ``(m,)`` the samples estimated at.
+    """
+    n, d = scaled.shape
+    others = [j for j in range(d) if j != along]
     slope_scaled, var, df, ok = _fit(scaled, box, y, idx, along, others, opts, centers)
     with np.errstate(divide="ignore", invalid="ignore"):
         tstat = np.where(var > 0, slope_scaled / np.sqrt(var), np.sign(slope_scaled) * np.inf)

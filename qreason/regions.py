@@ -24,11 +24,19 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from qreason.boxes import conditions, leaf_boxes, merge
-from qreason.defaults import TREE_CCP_ALPHA
 from qreason.errors import InputError
+from qreason.inductionsettings import (
+    InductionSettings,
+    TreeOptions,
+    input_names,
+    make_settings,
+    tube_inputs,
+    validate,
+)
 from qreason.model import Constraint, QualitativeModel, Region, VariableInfo
 from qreason.pade import PadeOptions, PadeResult, tube_derivative
 from qreason.samples import Samples, wrap
+from qreason.tubes import TubeIndex
 
 __all__ = [
     "TreeOptions",
@@ -42,58 +50,8 @@ __all__ = [
 
 _log = logging.getLogger(__name__)
 
-#: Fewest samples :func:`induce` accepts, and fewest that must get a significant label.
-MIN_SAMPLES = 20
+#: Fewest samples that must get a significant label.
 MIN_LABELLED = 10
-
-
-@dataclass(frozen=True)
-class TreeOptions:
-    """Settings of the region classifier.
-
-    :param ccp_alpha: cost-complexity pruning strength (on the Gini impurity).
-    :param min_samples_leaf: the smallest leaf, as a fraction of the labelled samples.
-    :param max_depth: the deepest tree (``None``: unlimited).
-    :param max_samples: fit the tree on at most this many labelled samples, taken evenly over
-        the sample order (``None``: all); bounds the cost of refining a long run's model.
-    """
-
-    ccp_alpha: float = TREE_CCP_ALPHA
-    min_samples_leaf: float = 0.005
-    max_depth: int | None = None
-    max_samples: int | None = None
-
-    def __post_init__(self) -> None:
-        if not (self.ccp_alpha >= 0 and math.isfinite(self.ccp_alpha)):
-            raise InputError(f"ccp_alpha must be a finite number >= 0, got {self.ccp_alpha!r}")
-        if not (0 <= self.min_samples_leaf < 0.5):
-            raise InputError(f"min_samples_leaf is a fraction in [0, 0.5), got {self.min_samples_leaf!r}")
-
-
-@dataclass(frozen=True)
-class InductionSettings:
-    """Everything :func:`induce_full` was asked for, so that a refinement repeats it.
-
-    :param x: the action variables.
-    :param y: the dependent variables.
-    :param c: the conditional variables.
-    :param circular: circular variable -> its period.
-    :param units: variable -> unit, for the text (circular variables of period ``2 pi``
-        default to ``rad``).
-    :param pade: tube regression settings.
-    :param tree: region classifier settings.
-    :param groups: the column of group ids for Padé's group exclusion (``None``: none).
-    """
-
-    x: tuple[str, ...]
-    y: tuple[str, ...]
-    c: tuple[str, ...]
-    circular: Mapping[str, float] = field(default_factory=dict)
-    units: Mapping[str, str] = field(default_factory=dict)
-    pade: PadeOptions = field(default_factory=PadeOptions)
-    tree: TreeOptions = field(default_factory=TreeOptions)
-    groups: str | None = None
-
 
 @dataclass
 class Induction:
@@ -105,6 +63,7 @@ class Induction:
     :param classes: per class, its constraints.
     :param derivatives: ``(y, x)`` -> the tube regression result.
     :param settings: the settings used.
+    :param index: the tubes over these samples kept for :meth:`extend` (built at its first call).
     """
 
     model: QualitativeModel
@@ -113,6 +72,8 @@ class Induction:
     classes: list[tuple[Constraint, ...]]
     derivatives: dict[tuple[str, str], PadeResult]
     settings: InductionSettings
+    index: TubeIndex | None = field(default=None, compare=False, repr=False)
+    __transient__ = ("index",)  # rebuilt by the next extend: not part of a saved state
 
     def refine(self, more: Samples, rng: np.random.Generator | None = None) -> Induction:
         """Induce again from these samples and ``more`` with the same settings (one call).
@@ -136,13 +97,20 @@ class Induction:
         :param rng: the source of the tree's tie-breaking.
         :param agreement: if given, keep the current regions (no tree fit) when at least this share
             of the new labelled samples already carries the constraints the current model gives at
-            their place: the evidence does not disagree with the model, so there is nothing to refine.
+            their place, or none of them is labelled (late in a run, an episode that repeats a
+            remembered plan often adds no label): the evidence does not disagree with the model,
+            so there is nothing to refine.
         """
         if len(more) == 0:
             return self
-        samples = self.samples.concat(more)
-        _validate(samples, self.settings)
-        new = _derivatives(samples, self.settings, rows=np.arange(len(self.samples), len(samples)))
+        samples = self.samples.concat(more)  # both checked when they were made: the join needs no check
+        index = self._index(samples)
+        if index is None:
+            new = _derivatives(samples, self.settings, rows=np.arange(len(self.samples), len(samples)))
+        else:
+            index.add(tube_inputs(more, self.settings))
+            new = {(y, x): index.derivative(samples[y], input_names(self.settings).index(x), len(self.samples))
+                   for x in self.settings.x for y in self.settings.y}
         derivatives = {
             pair: PadeResult(
                 slope=np.concatenate([old.slope, new[pair].slope]),
@@ -153,8 +121,20 @@ class Induction:
         }
         labels, classes = _classes(derivatives, self.settings)
         if agreement is not None and self._agrees(more, labels[len(self.samples):], classes, agreement):
-            return Induction(self.model, samples, labels, classes, derivatives, self.settings)
-        return _from_labels(samples, self.settings, derivatives, labels, classes, rng)
+            return Induction(self.model, samples, labels, classes, derivatives, self.settings, index)
+        return replace(_from_labels(samples, self.settings, derivatives, labels, classes, rng), index=index)
+
+    def _index(self, samples: Samples) -> TubeIndex | None:
+        """The tubes over these samples, to be extended to ``samples`` (built when missing or taken on by
+        a later :meth:`extend`); ``None`` where the options need labelling from scratch."""
+        groups = samples[self.settings.groups] if self.settings.groups is not None else None
+        if not TubeIndex.supports(self.settings.pade, groups):
+            return None
+        if self.index is not None and self.index.n == len(self.samples):
+            return self.index
+        index = TubeIndex([self.settings.circular.get(n) for n in input_names(self.settings)], self.settings.pade)
+        index.add(tube_inputs(self.samples, self.settings))
+        return index
 
     def _agrees(self, more: Samples, labels: np.ndarray, classes: list[tuple[Constraint, ...]],
                 share: float) -> bool:
@@ -163,7 +143,7 @@ class Induction:
         if share <= 0:
             return True
         hits, total = _agreement(self.model, more, labels, classes, self.settings)
-        return total > 0 and hits >= share * total
+        return hits >= share * total  # no new label (a path repeated exactly): nothing to refine either
 
     def agreement(self, model: QualitativeModel) -> float:
         """The share of the labelled samples whose constraints ``model`` gives at their place.
@@ -200,11 +180,12 @@ class Induction:
 
     def relearned(self, rng: np.random.Generator | None = None) -> Induction:
         """The regions learned again from every label (the samples' labels unchanged)."""
-        return _from_labels(self.samples, self.settings, self.derivatives, self.labels, self.classes, rng)
+        return replace(_from_labels(self.samples, self.settings, self.derivatives, self.labels, self.classes, rng),
+                       index=self.index)
 
     def with_model(self, model: QualitativeModel) -> Induction:
         """The same samples and labels, standing by ``model`` (kept when the labels agree with it)."""
-        return Induction(model, self.samples, self.labels, self.classes, self.derivatives, self.settings)
+        return Induction(model, self.samples, self.labels, self.classes, self.derivatives, self.settings, self.index)
 
 
 def _agreement(model: QualitativeModel, samples: Samples, labels: np.ndarray,
@@ -235,27 +216,6 @@ def label_names(classes: Sequence[tuple[Constraint, ...]]) -> list[str]:
     return names
 
 
-def _validate(samples: Samples, settings: InductionSettings) -> None:
-    for role, names in (("x", settings.x), ("y", settings.y), ("c", settings.c)):
-        if not names:
-            raise InputError(f"name at least one {role} variable")
-        if len(set(names)) != len(names):
-            raise InputError(f"{role} variables are repeated: {', '.join(names)}")
-    overlap = set(settings.y) & (set(settings.x) | set(settings.c))
-    if overlap:
-        raise InputError(f"{', '.join(sorted(overlap))} cannot be both dependent and an input")
-    for name, period in settings.circular.items():
-        if not (isinstance(period, int | float) and math.isfinite(period) and period > 0):
-            raise InputError(f"the period of circular variable {name!r} must be positive, got {period!r}")
-    samples.require(list(settings.x) + list(settings.y) + list(settings.c))
-    samples.require(settings.circular)
-    if settings.groups is not None:
-        samples.require([settings.groups], varying=False)
-    need = max(MIN_SAMPLES, settings.pade.k + 2)
-    if len(samples) < need:
-        raise InputError(f"too few samples: {len(samples)}; induction needs at least {need}")
-
-
 def _region_key(region: Region, names: Sequence[str]) -> tuple:
     key = []
     for name in names:
@@ -269,12 +229,9 @@ def _derivatives(
     samples: Samples, settings: InductionSettings, rows: np.ndarray | None = None
 ) -> dict[tuple[str, str], PadeResult]:
     """Padé on every ``(y, x)`` pair (at ``rows`` only, when given; tubes draw on every sample)."""
-    inputs = list(dict.fromkeys(list(settings.x) + list(settings.c)))
-    matrix = samples.matrix(inputs)
+    inputs = input_names(settings)
+    matrix = tube_inputs(samples, settings)
     periods = [settings.circular.get(n) for n in inputs]
-    for j, p in enumerate(periods):
-        if p is not None:
-            matrix[:, j] = wrap(matrix[:, j], p)
     groups = samples[settings.groups] if settings.groups is not None else None
     derivatives = {}
     for x in settings.x:
@@ -326,7 +283,7 @@ def induce_full(
     :param rng: the source of the tree's tie-breaking (default: a fixed seed).
     :raises InputError: unknown or constant columns, too few samples, or too few labels.
     """
-    _validate(samples, settings)
+    validate(samples, settings)
     derivatives, labels, classes = _label(samples, settings)
     return _from_labels(samples, settings, derivatives, labels, classes, rng)
 
@@ -419,30 +376,3 @@ def induce(
     settings = make_settings(x, y, c, circular, units=units, pade=pade, tree=tree, groups=groups)
     return induce_full(samples, settings, rng).model
 
-
-def make_settings(
-    x: Sequence[str],
-    y: Sequence[str],
-    c: Sequence[str],
-    circular: Mapping[str, float] | Sequence[str] | None = None,
-    **options: object,
-) -> InductionSettings:
-    """Build :class:`InductionSettings`; ``circular`` may be names (period ``2 pi``) or a mapping.
-
-    :param x: the action variables.
-    :param y: the dependent variables.
-    :param c: the conditional variables.
-    :param circular: the circular variables.
-    :param options: ``units``, ``pade``, ``tree``, ``groups`` (``None`` values take defaults).
-    """
-    if circular is None:
-        periods: dict[str, float] = {}
-    elif isinstance(circular, Mapping):
-        periods = {str(k): float(v) for k, v in circular.items()}
-    else:
-        periods = {str(k): 2 * math.pi for k in circular}
-    settings = InductionSettings(tuple(x), tuple(y), tuple(c), periods)
-    given = {k: v for k, v in options.items() if v is not None}
-    if "units" in given:
-        given["units"] = dict(given["units"])  # type: ignore[call-overload]
-    return replace(settings, **given)  # type: ignore[arg-type]

@@ -103,7 +103,8 @@ class _Encoder:
         name = class_name(t)
         if self.allowed.get(name) is not t:
             raise TypeError(f"{name} is not in the table of classes a state file may hold")
-        fields = vars(obj)
+        transient = getattr(t, "__transient__", ())  # caches rebuilt from the rest: not saved
+        fields = {k: v for k, v in vars(obj).items() if k not in transient}
         return {"__type__": name, "fields": {k: self(v) for k, v in fields.items()}}
 
 

@@ -28,8 +28,9 @@ import csv
 import logging
 import math
 import os
+import weakref
 import zipfile
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -81,6 +82,7 @@ class Samples:
     """
 
     columns: dict[str, np.ndarray]
+    __transient__ = ("_buffer",)  # the room to grow (:meth:`concat`): not part of a saved state
 
     def __post_init__(self) -> None:
         if not isinstance(self.columns, dict) or not self.columns:
@@ -152,12 +154,27 @@ class Samples:
         return Samples({n: c[index] for n, c in self.columns.items()})
 
     def concat(self, other: Samples) -> Samples:
-        """These samples followed by ``other`` (the same column names, in any order)."""
+        """These samples followed by ``other`` (the same column names, in any order).
+
+        Amortised in the new samples: the result's columns are views into a buffer with room to
+        grow, and joining more samples to the latest result of a chain of joins writes them into
+        that room (the earlier results keep their own, shorter views, unchanged). Both parts were
+        checked when they were made, so the join is not checked again.
+        """
         if set(other.names) != set(self.names):
             raise InputError(
                 f"cannot join samples with columns {', '.join(self.names)} and {', '.join(other.names)}"
             )
-        return Samples({n: np.concatenate([c, other[n]]) for n, c in self.columns.items()})
+        n, m = len(self), len(other)
+        buffer = self.__dict__.get("_buffer")
+        if buffer is None or buffer.owner() is not self:  # not the latest of its chain: a buffer of its own
+            buffer = _Buffer(self.columns, n)
+        buffer.append(other.columns, m)
+        joined = object.__new__(Samples)
+        object.__setattr__(joined, "columns", {name: col[: n + m] for name, col in buffer.columns.items()})
+        object.__setattr__(joined, "_buffer", buffer)
+        buffer.owner = weakref.ref(joined)
+        return joined
 
     # -- files -------------------------------------------------------------------------------
     def save(self, path: str | os.PathLike[str]) -> Path:
@@ -188,6 +205,32 @@ class Samples:
         if not p.is_file():
             raise InputError(f"samples file {p} not found")
         return _load_npz(p) if suffix == ".npz" else _load_csv(p)
+
+
+class _Buffer:
+    """Columns with room to grow (:meth:`Samples.concat`): ``length`` rows are filled; ``owner`` is the
+    samples whose columns end at ``length`` (the only ones that may write past it)."""
+
+    def __init__(self, columns: dict[str, np.ndarray], length: int) -> None:
+        self.length = length
+        self.owner: Callable[[], object] = lambda: None
+        capacity = max(2 * length, 1024)
+        self.columns = {}
+        for name, col in columns.items():
+            grown = np.empty(capacity)
+            grown[:length] = col[:length]
+            self.columns[name] = grown
+
+    def append(self, columns: dict[str, np.ndarray], rows: int) -> None:
+        """Write ``rows`` more rows after the filled ones, growing the room (doubled) when it is short."""
+        need = self.length + rows
+        for name, col in self.columns.items():
+            if need > col.size:
+                grown = np.empty(max(2 * col.size, need))
+                grown[: self.length] = col[: self.length]
+                self.columns[name] = col = grown
+            col[self.length:need] = columns[name]
+        self.length = need
 
 
 def _load_npz(path: Path) -> Samples:

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from qreason.acceleration import AccelerationField
+from qreason.acceleration import AccelerationField, FieldSums
 from qreason.errors import InputError
 
 
@@ -60,3 +60,35 @@ def test_bad_samples_rejected():
         AccelerationField.fit(np.zeros(50), np.zeros(50), np.ones(50), (-1, 1))
     with pytest.raises(InputError, match="1-D"):
         AccelerationField.fit(np.zeros(50), np.zeros(49), np.ones(50), (-1, 1))
+
+
+def test_field_sums_added_episode_by_episode_give_the_fit_on_all_samples():
+    rng = np.random.default_rng(2)
+    theta = rng.uniform(-math.pi, math.pi, 6000)
+    u = rng.choice([-2.0, 2.0, 0.0], 6000) + rng.normal(0, 0.1, 6000)
+    acc = -9.8 * np.sin(theta) + 3.0 * np.cos(theta) * u + rng.normal(0, 0.05, 6000)
+    whole = AccelerationField.fit(theta, acc, u, (-2.0, 2.0), period=2 * math.pi)
+    sums = None
+    for stop in range(300, 6001, 300):
+        sums = FieldSums.brought_up(sums, theta[:stop], acc[:stop], u[:stop], (-2.0, 2.0), 2 * math.pi)
+    assert sums is not None and sums.n == 6000
+    part = sums.field()
+    np.testing.assert_allclose(part.b0, whole.b0, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(part.b1, whole.b1, rtol=0, atol=1e-9)
+    assert part.counts == whole.counts
+    # the per-bin lines are least-squares lines: against numpy's on one bin's samples
+    k = whole.bin_of(0.3)
+    inside = np.array([whole.bin_of(t) for t in theta]) == k
+    line = np.linalg.lstsq(np.column_stack([np.ones(inside.sum()), u[inside]]), acc[inside], rcond=None)[0]
+    np.testing.assert_allclose([whole.b0[k], whole.b1[k]], line, rtol=1e-9, atol=1e-9)
+
+
+def test_field_sums_start_again_when_the_bins_change():
+    x = np.linspace(0.0, 1.0, 200)
+    u = np.tile([-1.0, 1.0], 100)
+    sums = FieldSums.brought_up(None, x, 2 * u, u, (-1.0, 1.0))
+    wider = np.concatenate([x, [3.0]])  # a linear position without bounds: its range sets the bins
+    again = FieldSums.brought_up(sums, wider, 2 * np.append(u, 1.0), np.append(u, 1.0), (-1.0, 1.0))
+    assert again is not sums and again.n == 201 and again.bin_width > sums.bin_width
+    same = FieldSums.brought_up(again, wider, 2 * np.append(u, 1.0), np.append(u, 1.0), (-1.0, 1.0))
+    assert same is again and same.n == 201

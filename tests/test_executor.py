@@ -182,7 +182,10 @@ def test_the_smooth_holds_samples_are_left_out_of_induction_and_the_field():
     samples = learner.samples
     expected = AccelerationField.fit(samples["theta"], samples["theta_ddot"], samples["F"],
                                      (control.low, control.high), period=learner.fields["theta"].period)
-    assert learner.fields["theta"] == expected
+    got = learner.fields["theta"]  # added episode by episode: the same lines up to rounding
+    assert got.counts == expected.counts
+    np.testing.assert_allclose(got.b0, expected.b0, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(got.b1, expected.b1, rtol=0, atol=1e-9)
 
 
 def test_a_control_that_costs_effort_is_scaled_to_the_least_share_that_keeps_the_step_on_time():

@@ -190,3 +190,15 @@ def test_experiments_alternate_the_first_push():
     # a mirrored schedule is the same schedule, sign flipped: the random draws are unchanged
     for a, b in zip(alternating.traces, plain.traces, strict=True):
         assert np.allclose(np.abs(a.controls), np.abs(b.controls))
+
+
+def test_state_round_trip_keeps_the_incremental_fields():
+    """A run continued from its state refits its fields from the saved sums: after more episodes its
+    fields, labels and plans are those of the run that was never stopped."""
+    a = _train(1, 8)
+    b = Learner.from_state(get_task("cartpole"), _train(1, 5).state())
+    for _ in range(3):
+        b.run_episode()
+    assert a.fields == b.fields
+    assert np.array_equal(a.induction.labels, b.induction.labels)
+    assert [s.plans for s in a.summaries] == [s.plans for s in b.summaries]

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from qreason.checkpoint import ALLOWED, CHECKPOINT, load_checkpoint, save_checkpoint, through_file
+from qreason.checkpoint import ALLOWED, CHECKPOINT, RENAMED, load_checkpoint, save_checkpoint, through_file
 from qreason.cli import main
 from qreason.errors import InputError
 from qreason.records import ExecutionSettings, PlanRecord
@@ -118,7 +118,29 @@ def test_damaged_edited_and_foreign_files_are_refused_in_one_line(tmp_path):
 
 def test_the_checkpoint_table_names_real_classes():
     for name, cls in ALLOWED.items():
-        assert class_name(cls) == name and name.startswith("qreason.")
+        if name in RENAMED:  # an earlier version's name of a class still in the table by its own
+            assert ALLOWED[class_name(cls)] is cls and class_name(cls) != name
+        else:
+            assert class_name(cls) == name and name.startswith("qreason.")
+
+
+def test_a_state_naming_a_class_by_its_earlier_name_loads(tmp_path):
+    from qreason.regions import TreeOptions
+
+    path = tmp_path / "state.npz"
+    save_state(path, {"tree": TreeOptions(max_samples=7)}, kind="checkpoint", allowed=ALLOWED)
+    with np.load(path, allow_pickle=False) as data:
+        members = {k: data[k] for k in data.files}
+    text = bytes(members["state"]).decode().replace("qreason.inductionsettings.TreeOptions",
+                                                    "qreason.regions.TreeOptions")
+    assert "qreason.regions.TreeOptions" in text
+    members["state"] = np.frombuffer(text.encode(), dtype=np.uint8)
+    header = json.loads(bytes(members["format"]).decode())
+    arrays = {k: v for k, v in members.items() if k not in ("format", "state")}
+    header["sha256"] = _digest(text.encode(), arrays)  # a genuine file of the earlier version
+    members["format"] = np.frombuffer(json.dumps(header).encode(), dtype=np.uint8)
+    np.savez(path, **members)
+    assert load_state(path, kind="checkpoint", allowed=ALLOWED)["tree"] == TreeOptions(max_samples=7)
 
 
 def test_a_learner_state_round_trips_and_continues_identically():

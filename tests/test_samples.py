@@ -178,3 +178,27 @@ def test_cartpole_acceleration_matches_the_dynamics_at_the_mid_step_state():
     err_avg = np.abs(s["q_ddot"] - avg)
     assert np.median(err_avg) < 0.05 and np.median(err_avg[switch]) < 0.1
     assert np.median(np.abs(s["q_ddot"] - new)[switch]) > 5 * np.median(err_avg[switch])
+
+
+def test_concat_chains_grow_in_place_and_branches_stay_apart():
+    """A chain of joins writes into one buffer's room; joining to an earlier result (a branch) never
+    overwrites what a later one holds."""
+    a = Samples({"x": np.arange(3.0), "y": np.ones(3)})
+    more = Samples({"y": np.zeros(2), "x": np.array([10.0, 11.0])})
+    b = a.concat(more)
+    c = b.concat(more)
+    assert np.shares_memory(b["x"], c["x"])  # the chain: no copy
+    branch = b.concat(Samples({"x": np.array([-1.0]), "y": np.array([-2.0])}))
+    np.testing.assert_array_equal(c["x"], [0, 1, 2, 10, 11, 10, 11])
+    np.testing.assert_array_equal(branch["x"], [0, 1, 2, 10, 11, -1])
+    np.testing.assert_array_equal(b["x"], [0, 1, 2, 10, 11])
+    same = c.concat(Samples({"x": np.zeros(0), "y": np.zeros(0)}))  # an empty join, then two branches
+    d, e = same.concat(more), c.concat(a)
+    np.testing.assert_array_equal(d["x"][-2:], [10, 11])
+    np.testing.assert_array_equal(e["x"][-3:], [0, 1, 2])
+    long = a
+    for _ in range(600):  # past the first room: the buffer grows
+        long = long.concat(more)
+    assert len(long) == 1203 and long["x"][-1] == 11.0 and list(a["x"]) == [0, 1, 2]
+    with pytest.raises(InputError, match="cannot join"):
+        a.concat(Samples({"x": np.ones(1)}))
