@@ -40,20 +40,25 @@ def main() -> None:
     if args.seeds < 1 or args.episodes < 4 or args.seed_start < 0:
         parser.error("--seeds >= 1, --episodes >= 4 and --seed-start >= 0")
     wall, cpu, runs = [], [], []
+    tuned: list[float] = []  # ratios of the planned episodes begun while a switching landmark was tuned
+    steady: list[float] = []  # and of the others
     ratios: dict[tuple[int, int], list[float]] = {r: [] for r in RANGES if r[0] <= args.episodes}
     memory: dict[tuple[int, int], float] = {}
     for seed in range(args.seed_start, args.seed_start + args.seeds):
         learner = Learner(get_task("cartpole"), LearnerSettings(seed=seed))
         start = time.perf_counter()
         for _ in range(args.episodes):
+            tuning = any(not sw.tuner.converged for sw in learner.switches)
             w0, c0 = time.perf_counter(), time.process_time()
             summary = learner.run_episode()
             if summary.kind == "planned":
                 wall.append(time.perf_counter() - w0)
                 cpu.append(time.process_time() - c0)
+                ratio = cpu[-1] / simulator_floor(learner)
+                (tuned if tuning else steady).append(ratio)
                 for (a, b), xs in ratios.items():
                     if a <= summary.episode <= b:
-                        xs.append(cpu[-1] / simulator_floor(learner))
+                        xs.append(ratio)
             for r in ratios:
                 if summary.episode == min(r[1], args.episodes):
                     memory[r] = max(memory.get(r, 0.0), resident_mib())
@@ -75,6 +80,17 @@ def main() -> None:
             if xs:
                 print(f"| {a}-{min(b, args.episodes)} | {len(xs)} | {statistics.median(xs):.1f}x | "
                       f"{memory.get((a, b), 0.0):.0f} MiB |")
+        steady_21_150 = ratios.get((21, 40), []) + ratios.get((41, 150), [])
+        if steady_21_150:
+            print(f"| 21-{min(150, args.episodes)} (the issue's steady state) | {len(steady_21_150)} | "
+                  f"{statistics.median(steady_21_150):.1f}x | |")
+        if tuned and steady:
+            print(f"| while a switching landmark is tuned | {len(tuned)} | {statistics.median(tuned):.1f}x "
+                  f"({statistics.median(tuned) / statistics.median(steady):.2f}x the other planned episodes) | |")
+        first, last = ratios.get((21, 40)), ratios.get((901, 1000))
+        if first and last:
+            growth = statistics.median(last) / statistics.median(first)
+            print(f"\nepisodes 901-1000 against 21-40 (medians): {growth:.2f}x")
 
 
 #: The episode ranges of the ratio table.

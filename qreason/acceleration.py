@@ -249,8 +249,15 @@ class FieldSums:
         bins = self.bins
         everything = range(bins)
         global_line = self._line(everything)
+        own = self._lines_of_bins()  # every bin's own line at once; the loop below only for those that borrow
+        enough = (self.count >= min_samples) & (self.u_max > self.u_min)
         b0, b1, counts = [], [], []
         for b in range(bins):
+            if enough[b]:
+                b0.append(float(own[0][b]))
+                b1.append(float(own[1][b]))
+                counts.append(int(self.count[b]))
+                continue
             chosen: list[int] | range = [b]
             radius = 0
             while not self._enough(chosen, min_samples) and radius < bins:
@@ -267,6 +274,19 @@ class FieldSums:
             counts.append(n)
         return AccelerationField(self.low, self.bin_width, tuple(b0), tuple(b1), tuple(counts),
                                  self.u_limits[0], self.u_limits[1], self.period)
+
+    def _lines_of_bins(self) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`_line` of every bin on its own (the same arithmetic, one array operation each)."""
+        n = self.count
+        sv, sa, svv, sva = self.sums
+        var = n * svv - sv * sv
+        with np.errstate(divide="ignore", invalid="ignore"):
+            slope_v = (n * sva - sv * sa) / var
+            intercept_v = (sa - slope_v * sv) / n
+        slope = slope_v / self.u_half
+        flat = var <= 1e-12 * np.maximum(n * svv, 1e-300)  # as _line: no spread, the mean and no slope
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.where(flat, sa / n, intercept_v - slope * self.u_mid), np.where(flat, 0.0, slope)
 
     def _varies(self, chosen: list[int] | range) -> bool:
         sel = list(chosen)

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -53,8 +54,9 @@ class Plan:
     """
 
     steps: tuple[PlanStep, ...]
+    __transient__ = ("states",)  # computed once (the executor reads it at every control step)
 
-    @property
+    @cached_property
     def states(self) -> tuple[str, ...]:
         """The states visited, first to last."""
         return (self.steps[0].src, *(s.dst for s in self.steps)) if self.steps else ()

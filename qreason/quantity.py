@@ -222,6 +222,10 @@ class QuantitySpace:
         :param x: the number, internal units (wrapped into the range when circular, clipped to a
             finite range otherwise).
         """
+        return self._values[self.locate_at(x)]
+
+    def locate_at(self, x: float) -> int:
+        """:meth:`locate` as the index into :meth:`values`."""
         x = float(x)  # the scalar path of locate_index, without numpy's per-call overhead
         if self.circular:
             x = self.low + (x - self.low) % (self.high - self.low)
@@ -242,7 +246,7 @@ class QuantitySpace:
                 out = 0 if self.circular and above == n - 1 else 2 * above + offset
             elif at_below:
                 out = 2 * below + offset
-        return self._values[out]
+        return out
 
     def locate_index(self, x: np.ndarray) -> np.ndarray:
         """:meth:`locate` for many numbers at once, as indices into :meth:`values`.

@@ -90,6 +90,7 @@ class StateSpace:
     derivatives: tuple[tuple[str, str], ...] = ()
     controls: tuple[str, ...] = ()
     planned: tuple[str, ...] | None = None
+    __transient__ = ("_located",)  # the states :meth:`locate` met: not part of a saved state
 
     # -- construction --------------------------------------------------------------------------
     @classmethod
@@ -224,7 +225,12 @@ class StateSpace:
             values = [values[n] for n in self.names]
         if len(values) != len(self.spaces):
             raise InputError(f"a numeric state needs {len(self.spaces)} values ({', '.join(self.names)})")
-        return QualitativeState(tuple(qs.locate(float(x)) for qs, x in zip(self.spaces, values, strict=True)))
+        at = tuple([qs.locate_at(x) for qs, x in zip(self.spaces, values, strict=True)])
+        located = self.__dict__.setdefault("_located", {})  # one object per state met: its name made once
+        state = located.get(at)
+        if state is None:
+            state = located[at] = QualitativeState(tuple(qs.values()[i] for qs, i in zip(self.spaces, at, strict=True)))
+        return state
 
     def parse_state(self, text: str) -> QualitativeState:
         """The state named ``text`` (``-180..-90/zero`` or ``[-180..-90/zero]``).

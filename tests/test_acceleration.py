@@ -92,3 +92,14 @@ def test_field_sums_start_again_when_the_bins_change():
     assert again is not sums and again.n == 201 and again.bin_width > sums.bin_width
     same = FieldSums.brought_up(again, wider, 2 * np.append(u, 1.0), np.append(u, 1.0), (-1.0, 1.0))
     assert same is again and same.n == 201
+
+
+def test_a_bin_with_enough_samples_has_the_line_of_its_own_sums():
+    rng = np.random.default_rng(8)
+    theta = rng.uniform(-math.pi, math.pi, 3000)
+    u = rng.choice([-2.0, 2.0], 3000)
+    acc = -9.8 * np.sin(theta) + 3.0 * u + rng.normal(0, 0.05, 3000)
+    sums = FieldSums.brought_up(None, theta, acc, u, (-2.0, 2.0), 2 * math.pi)
+    field = sums.field()
+    for b in range(field.bins):
+        assert (field.b0[b], field.b1[b]) == sums._line([b])
