@@ -14,6 +14,7 @@ Run from the repository root::
 
     /work/venv/bin/python examples/bench_planner.py           # about a minute
     /work/venv/bin/python examples/bench_planner.py --quick   # a smoke run
+    python examples/bench_planner.py --domain cartpole-track --seeds 3 --episodes 60  # a learned space
 """
 
 from __future__ import annotations
@@ -134,11 +135,80 @@ def merge(tables: list[TransitionTable]) -> TransitionTable:
     return out
 
 
+def learned(domain: str, seeds: range, episodes: int, repeats: int) -> None:
+    """The planner on the space a run learned: per seed, after ``episodes`` episodes of ``qreason train``,
+    its states, observed transitions, usable edges, the plans from the initial state to the goal at
+    the run's depth, a fresh planner's first query and a re-plan after the last episode's facts."""
+    from qreason.assembly import make_planner
+    from qreason.domains import get_task
+    from qreason.goal import goal_states
+    from qreason.learner import Learner, LearnerSettings
+
+    print(f"## The planner on the space a `{domain}` run learned ({episodes} episodes; times: wall best / "
+          f"median of {repeats} (CPU best))\n")
+    print("| seed | planned variables | states | observed transitions | usable edges (with assumed) | plans (d) | "
+          "cold: load + ground + solve | re-plan after the last episode (multi-shot) |")
+    print("|---|---|---|---|---|---|---|---|")
+    for seed in seeds:
+        learner = Learner(get_task(domain), LearnerSettings(seed=seed))
+        for _ in range(episodes):
+            learner.run_episode()
+        space, model, settings = learner.space, learner.model, learner.settings
+        assert space is not None
+        domain_ = learner.task.domain
+        start = space.locate([domain_.initial[n] for n in space.names]).name
+        goal = goal_states(space, domain_)
+        depth = settings.execution.depth
+        observed = TransitionTable(observed={p: dict(a) for p, a in learner.transitions.observed.items()})
+        before = TransitionTable(observed={p: dict(a) for p, a in observed.observed.items()
+                                           if p not in _last_pairs(learner)})
+        times, cpu, n = [], [], 0
+        for _ in range(repeats):
+            t0, c0 = time.perf_counter(), time.process_time()
+            n = len(make_planner(settings, space, model, observed).plans(start, goal, depth))
+            times.append(time.perf_counter() - t0)
+            cpu.append(time.process_time() - c0)
+        re_times, re_cpu = [], []
+        for _ in range(repeats):
+            planner = make_planner(settings, space, model, before)
+            planner.plans(start, goal, depth)
+            t0, c0 = time.perf_counter(), time.process_time()
+            planner.update(observed)
+            planner.plans(start, goal, depth)
+            re_times.append(time.perf_counter() - t0)
+            re_cpu.append(time.process_time() - c0)
+        edges = len(make_planner(settings, space, model, observed).knowledge(goal).edges)
+        planned = ", ".join(space.planned or space.names)
+        print(f"| {seed} | {planned} | {len(space.states())} | {len(observed.observed)} | {edges} | {n} ({depth}) | "
+              f"{_ms(times, cpu)} | {_ms(re_times, re_cpu)} |")
+
+
+def _last_pairs(learner: object) -> set[tuple[str, str]]:
+    """The transitions only the run's last episode observed."""
+    space, trace = learner.space, learner.traces[-1]  # type: ignore[attr-defined]
+    domain = learner.task.domain  # type: ignore[attr-defined]
+    last = TransitionTable()
+    last.add_steps(abstract_trace(space, trace.observations, domain.dt_s, trace.controls, domain.controls))
+    earlier = TransitionTable()
+    for t in learner.traces[:-1]:  # type: ignore[attr-defined]
+        earlier.add_steps(abstract_trace(space, t.observations, domain.dt_s, t.controls, domain.controls))
+    return set(last.observed) - set(earlier.observed)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer repeats and depths")
+    parser.add_argument("--domain", help="instead: the planner on the space a run of this shipped domain learned")
+    parser.add_argument("--seeds", type=int, default=3, help="with --domain: runs (3)")
+    parser.add_argument("--seed-start", type=int, default=0, help="with --domain: the first seed (0)")
+    parser.add_argument("--episodes", type=int, default=60, help="with --domain: episodes per run (60)")
     args = parser.parse_args()
     repeats = 2 if args.quick else 7
+    if args.domain is not None:
+        if args.seeds < 1 or args.episodes < 4 or args.seed_start < 0:
+            parser.error("--seeds >= 1, --episodes >= 4 and --seed-start >= 0")
+        learned(args.domain, range(args.seed_start, args.seed_start + args.seeds), args.episodes, repeats)
+        return
     depths = [4, 8, 12] if args.quick else list(range(4, 21, 2))
 
     base = StateSpace.from_domain(cartpole_domain(), cartpole_model())
