@@ -27,7 +27,9 @@ The structure is plain JSON, with tagged objects for what JSON has no word for:
 Loading never imports or calls anything a file names: an object's class must be in the
 ``allowed`` table the caller passes (class name to class), it is created with
 ``object.__new__(cls)`` (no constructor runs) and its attributes are set from ``fields``. Arrays of dtype ``object`` are
-neither written nor read (``allow_pickle=False``).
+neither written nor read (``allow_pickle=False``). A class may name attributes that are caches
+rebuilt from the rest in a ``__transient__`` tuple: they are not written (a loaded object finds
+the class's default, or builds them again when it needs them).
 
 >>> import io, numpy as np
 >>> buf = io.BytesIO()
