@@ -145,11 +145,12 @@ class AccelerationField:
 class FieldSums:
     """Per-bin sums of the samples an :class:`AccelerationField` is fitted on, extended sample by sample.
 
-    Each bin keeps its count, the smallest and largest control, and the sums of ``u``, ``a``,
-    ``u^2`` and ``u a`` (``u`` measured from the middle of the control's range in half-ranges, so
-    that the sums do not cancel); a bin's line (and a window's, where it borrows from its
-    neighbours) is the least-squares line of those sums. Adding the new samples costs what they
-    cost, and the field is the same as one fitted on all samples at once up to rounding.
+    Each bin keeps its count, the smallest and largest control, and the sums of ``d``, ``a``,
+    ``d^2`` and ``d a``, where ``d`` is the control measured from the bin's reference (the first
+    control it was given), so that the sums keep a small spread of the control however large the
+    control is; a bin's line (and a window's, where it borrows from its neighbours) is the
+    least-squares line of those sums. Adding the new samples costs what they cost, and the field
+    is the same as one fitted on all samples at once up to rounding.
 
     :param low: the position at the left edge of the first bin.
     :param bin_width: width of a bin.
@@ -162,11 +163,10 @@ class FieldSums:
                  u_limits: tuple[float, float]) -> None:
         self.low, self.bin_width, self.bins, self.period = low, bin_width, bins, period
         self.u_limits = (float(u_limits[0]), float(u_limits[1]))
-        self.u_mid = 0.5 * (self.u_limits[0] + self.u_limits[1])
-        self.u_half = 0.5 * (self.u_limits[1] - self.u_limits[0]) or 1.0
         self.n = 0  # samples added (finite or not)
         self.count = np.zeros(bins)
-        self.sums = np.zeros((4, bins))  # u, a, u^2, u a (u in half-ranges from the middle)
+        self.ref = np.zeros(bins)  # each bin's reference control (its first; 0 while it has none)
+        self.sums = np.zeros((4, bins))  # d, a, d^2, d a, with d = u - ref
         self.u_min = np.full(bins, np.inf)
         self.u_max = np.full(bins, -np.inf)
 
@@ -227,7 +227,10 @@ class FieldSums:
         pos, acc, u = pos[keep], acc[keep], u[keep]
         index = np.floor((pos - self.low) / self.bin_width).astype(int)
         index = np.mod(index, self.bins) if self.period is not None else np.clip(index, 0, self.bins - 1)
-        v = (u - self.u_mid) / self.u_half
+        new_bins, first = np.unique(index, return_index=True)
+        fresh = self.count[new_bins] == 0
+        self.ref[new_bins[fresh]] = u[first[fresh]]
+        v = u - self.ref[index]
         self.count += np.bincount(index, minlength=self.bins)
         for row, w in enumerate((v, acc, v * v, v * acc)):
             self.sums[row] += np.bincount(index, weights=w, minlength=self.bins)
@@ -281,12 +284,10 @@ class FieldSums:
         sv, sa, svv, sva = self.sums
         var = n * svv - sv * sv
         with np.errstate(divide="ignore", invalid="ignore"):
-            slope_v = (n * sva - sv * sa) / var
-            intercept_v = (sa - slope_v * sv) / n
-        slope = slope_v / self.u_half
-        flat = var <= 1e-12 * np.maximum(n * svv, 1e-300)  # as _line: no spread, the mean and no slope
-        with np.errstate(divide="ignore", invalid="ignore"):
-            return np.where(flat, sa / n, intercept_v - slope * self.u_mid), np.where(flat, 0.0, slope)
+            slope = (n * sva - sv * sa) / var
+            intercept = (sa - slope * sv) / n  # at the bin's reference control
+            flat = ~(var > 0)  # as _line: no spread left, the mean and no slope
+            return np.where(flat, sa / n, intercept - slope * self.ref), np.where(flat, 0.0, slope)
 
     def _varies(self, chosen: list[int] | range) -> bool:
         sel = list(chosen)
@@ -296,16 +297,25 @@ class FieldSums:
         return int(self.count[list(chosen)].sum()) >= min_samples and self._varies(chosen)
 
     def _line(self, chosen: list[int] | range) -> tuple[float, float]:
-        """Least-squares ``a ~ b0 + b1 u`` of the samples in the ``chosen`` bins, from their sums."""
-        sel = list(chosen)
-        n = float(self.count[sel].sum())
-        sv, sa, svv, sva = (float(x) for x in self.sums[:, sel].sum(axis=1))
-        var = n * svv - sv * sv
-        if n <= 0:
+        """Least-squares ``a ~ b0 + b1 u`` of the samples in the ``chosen`` bins, from their sums.
+
+        The bins' sums are moved to one reference (the first chosen bin's that has samples) first.
+        """
+        sel = [b for b in chosen if self.count[b] > 0]
+        if not sel:
             return 0.0, 0.0
-        if var <= 1e-12 * max(n * svv, 1e-300):  # no spread in u: the mean acceleration, no slope
+        ref = float(self.ref[sel[0]])
+        n = sv = sa = svv = sva = 0.0
+        for b in sel:
+            nb = float(self.count[b])
+            h = float(self.ref[b]) - ref
+            s1, s_a, s2, s1a = (float(x) for x in self.sums[:, b])
+            n, sa = n + nb, sa + s_a
+            sv += s1 + nb * h
+            svv += s2 + 2.0 * h * s1 + nb * h * h
+            sva += s1a + h * s_a
+        var = n * svv - sv * sv
+        if not var > 0:  # no spread in u: the mean acceleration, no slope
             return sa / n, 0.0
-        slope_v = (n * sva - sv * sa) / var  # per half-range
-        intercept_v = (sa - slope_v * sv) / n  # at the middle of the range
-        slope = slope_v / self.u_half
-        return intercept_v - slope * self.u_mid, slope
+        slope = (n * sva - sv * sa) / var
+        return (sa - slope * sv) / n - slope * ref, slope

@@ -75,6 +75,10 @@ class Induction:
     index: TubeIndex | None = field(default=None, compare=False, repr=False)
     __transient__ = ("index",)  # rebuilt by the next extend: not part of a saved state
 
+    def __getstate__(self) -> dict[str, object]:
+        """The state pickled: everything but the tubes kept for :meth:`extend`."""
+        return {k: v for k, v in self.__dict__.items() if k not in self.__transient__}
+
     def refine(self, more: Samples, rng: np.random.Generator | None = None) -> Induction:
         """Induce again from these samples and ``more`` with the same settings (one call).
 

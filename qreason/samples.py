@@ -84,6 +84,10 @@ class Samples:
     columns: dict[str, np.ndarray]
     __transient__ = ("_buffer",)  # the room to grow (:meth:`concat`): not part of a saved state
 
+    def __getstate__(self) -> dict[str, object]:
+        """The state pickled (a process pool, ``copy``): the columns, not the room to grow."""
+        return {k: v for k, v in self.__dict__.items() if k not in self.__transient__}
+
     def __post_init__(self) -> None:
         if not isinstance(self.columns, dict) or not self.columns:
             raise InputError("samples need at least one named column")

@@ -135,6 +135,8 @@ class TubeIndex:
     def add(self, inputs: np.ndarray) -> None:
         """Append new samples' inputs ``(m, d)`` (circular ones wrapped as for :func:`tube_derivative`)."""
         inputs = np.asarray(inputs, dtype=float)
+        if len(inputs) == 0:
+            return
         start, stop = self.n, self.n + len(inputs)
         self._raw = _grown(self._raw, stop)
         self._raw[start:stop] = inputs

@@ -103,3 +103,15 @@ def test_a_bin_with_enough_samples_has_the_line_of_its_own_sums():
     field = sums.field()
     for b in range(field.bins):
         assert (field.b0[b], field.b1[b]) == sums._line([b])
+
+
+@pytest.mark.parametrize("limits, values", [((-1.0, 1.0), (0.999999, 1.0)), ((-100.0, 100.0), (99.999, 100.0)),
+                                            ((-math.inf, math.inf), (0.0, 1.0))])
+def test_a_small_spread_of_the_control_or_unbounded_limits_keep_the_slope(limits, values):
+    """The sums are taken from each bin's first control: a spread of 1e-6 of the range still gives the line."""
+    rng = np.random.default_rng(9)
+    theta = rng.uniform(-math.pi, math.pi, 4000)
+    u = rng.choice(values, 4000)
+    field = AccelerationField.fit(theta, 3.0 * u - 1.0, u, limits, period=2 * math.pi)
+    np.testing.assert_allclose(field.b1, 3.0, atol=1e-6)
+    np.testing.assert_allclose(field.b0, -1.0, atol=1e-5)

@@ -115,3 +115,16 @@ def test_extend_without_a_new_label_keeps_the_regions():
         {"theta": float(t), "theta_dot": float(v)}).constraints) for t, v in inputs[:40, 1:]])
     assert induction._agrees(more, right, induction.classes, 0.98)
     assert not induction._agrees(more, 1 - right, induction.classes, 0.98)
+
+
+def test_adding_no_rows_changes_nothing():
+    rng = np.random.default_rng(7)
+    inputs, y = _data(rng, 1200)
+    index = TubeIndex(PERIODS, PadeOptions())
+    index.add(inputs[:0])
+    assert index.n == 0
+    index.add(inputs[:1000])
+    index.add(inputs[:0])
+    index.add(inputs[1000:])
+    want = tube_derivative(inputs, y, 0, PERIODS, PadeOptions(), rows=np.arange(1000, 1200))
+    _assert_same(index.derivative(y, 0, 1000), want)
