@@ -17,6 +17,9 @@ Variants:
   --no-alternate --explore-after 0``);
 * ``qreason-noexplore``: the default without exploration when the plans keep failing the same way
   (``--explore-after 0``);
+* ``qreason-informed``: the default with one informed experiment (``--experiments informed``:
+  pumping, see ``qreason.experiment.Pump``; more while a boundary is unsupported), and
+  ``qreason-informed-noise20`` the same under 20 N force noise (margin 0.05);
 * ``qreason-noise20``: the default with 20 N Gaussian force noise and a 0.05 switching margin
   (``--plant force_noise_n=20 --switch-margin 0.05``); ``qreason-plain-noise20`` without landmarks;
 * the imperfections of a real rig (issue 15), each alone and all at once: ``qreason-sensor``
@@ -57,6 +60,11 @@ VARIANTS = {
                       "max_experimentation": 3, "alternate": False, "explore_after": 0},
     "qreason-noexplore": {"transitions": "hypotheses", "plan_choice": "shortest", "landmarks": True,
                           "explore_after": 0},
+    "qreason-informed": {"transitions": "hypotheses", "plan_choice": "shortest", "landmarks": True,
+                         "experiments": "informed", "experimentation": 1},
+    "qreason-informed-noise20": {"transitions": "hypotheses", "plan_choice": "shortest", "landmarks": True,
+                                 "plant": {"force_noise_n": 20.0}, "margin": 0.05, "experiments": "informed",
+                                 "experimentation": 1},
     "qreason-noise20": {"transitions": "hypotheses", "plan_choice": "shortest", "landmarks": True,
                         "plant": {"force_noise_n": 20.0}, "margin": 0.05},
     "qreason-plain-noise20": {"transitions": "hypotheses", "plan_choice": "shortest", "landmarks": False,
@@ -97,7 +105,9 @@ def one_run(variant: str, seed: int, episodes: int) -> dict:
     settings = LearnerSettings(seed=seed, transitions=cfg["transitions"], discover_landmarks=cfg["landmarks"],
                                switch_margin=cfg.get("margin", 0.0), max_experimentation=cfg.get("max_experimentation"),
                                alternate_experiments=cfg.get("alternate", True),
-                               explore_after=cfg.get("explore_after", 2), sensor_noise=cfg.get("sensor_noise", ()))
+                               explore_after=cfg.get("explore_after", 2), sensor_noise=cfg.get("sensor_noise", ()),
+                               experimentation=cfg.get("experimentation", 3),
+                               experiments=cfg.get("experiments", "random"))
     settings = replace(settings, execution=replace(settings.execution, plan_choice=cfg["plan_choice"],
                                                    hold=cfg.get("hold", "smooth"),
                                                    delay_steps=cfg.get("delay_steps", 0)))

@@ -28,15 +28,16 @@ from qreason.records import EpisodeTrace
 from qreason.samples import Samples, below_speed_limit, random_schedule, samples_from_positions
 from qreason.task import Plant, Task, terminated, true_observation
 
-__all__ = ["random_episode", "episode_samples", "chains_of", "experiment", "without_hold", "estimate_delay"]
+__all__ = ["Pump", "random_episode", "episode_samples", "chains_of", "experiment", "without_hold", "estimate_delay"]
 
 #: The longest delay :func:`estimate_delay` considers, in control periods.
 MAX_DELAY_STEPS = 5
 
 
 def random_episode(task: Task, plant: Plant, rng: np.random.Generator, previous: np.ndarray | None = None,
-                   alternate: bool = False, guard: Guard | None = None) -> tuple[EpisodeTrace, np.ndarray]:
-    """One episode of random controls held for random durations.
+                   alternate: bool = False, guard: Guard | None = None,
+                   informed: bool = False) -> tuple[EpisodeTrace, np.ndarray]:
+    """One episode of random controls held for random durations (``informed``: pumping).
 
     :param task: the task (controls and their limits, step time, episode length, hold range).
     :param plant: the plant to run (reset first, with ``rng``).
@@ -47,6 +48,12 @@ def random_episode(task: Task, plant: Plant, rng: np.random.Generator, previous:
     :param guard: keeps bounded positions off their walls (:mod:`qreason.guard`): where it brakes,
         its control replaces the schedule's (the trace holds the controls applied; a braking run is
         a segment of its own). It learns from every step.
+    :param informed: after the first :data:`PUMP_AFTER_S` (at least :data:`PUMP_AFTER_STEPS` steps),
+        the first control keeps the schedule's magnitude but takes the sign that accelerates the
+        first chain's position the way it moves (:class:`Pump`): energy pumping, on any chain,
+        from what this episode has measured so far. The schedule's random magnitudes and hold
+        times still vary the control (Padé needs the variety); a step where the effect or the
+        motion has no sign keeps the schedule's value.
     :returns: the trace (kind ``experiment``; it stops where the plant terminates the episode) and
         the segment id of every step (one id per held value, counted from 0).
     """
@@ -70,15 +77,20 @@ def random_episode(task: Task, plant: Plant, rng: np.random.Generator, previous:
             segments = seg[0]
     rewards = np.empty(steps)
     ended = None
-    guarded = False
+    guarded = informed
     active = guard if guard is not None and guard.active else None
+    pump = Pump(task, obs[0]) if informed else None
     for t in range(steps):
+        if pump is not None:
+            controls[t, 0] = pump.control(t, obs[-1], controls[t, 0])
         if active is not None:
             brake = active.check(obs[-1])
             if brake is not None:
                 controls[t, 0], guarded = brake, True
         nxt, rewards[t] = plant.step(controls[t])
         obs.append(np.asarray(nxt, dtype=float))
+        if pump is not None:
+            pump.step(float(controls[t, 0]), obs[-1])
         if active is not None:
             active.step(obs[-2], float(controls[t, 0]), obs[-1])
         if truths is not None:
@@ -86,7 +98,7 @@ def random_episode(task: Task, plant: Plant, rng: np.random.Generator, previous:
         if terminated(plant):  # nothing after the plant's end is a sample of it
             ended = t + 1
             break
-    if guarded:  # one segment per held value of the controls applied
+    if guarded:  # one segment per held value of the controls applied (braked or pumped)
         changed = np.any(controls[1:] != controls[:-1], axis=1)
         segments = np.concatenate([[0], np.cumsum(changed)]).astype(np.int64)
     trace = EpisodeTrace(controls, np.array(obs), rewards, kind="experiment",
@@ -95,6 +107,51 @@ def random_episode(task: Task, plant: Plant, rng: np.random.Generator, previous:
         trace.end_at(ended)
         segments = segments[:ended]
     return trace, segments
+
+
+#: An informed experiment follows its random schedule this long first (seconds, or steps at ``dt_s = 1``) ...
+PUMP_AFTER_S = 1.0
+#: ... and at least this many steps, so that the control's effect has been measured.
+PUMP_AFTER_STEPS = 10
+
+
+class Pump:
+    """Energy pumping on the first chain: push the way it moves, with the control's measured sign.
+
+    The sign of the control's effect is that of the covariance of the first control with the
+    change of the first chain's velocity over the episode's steps so far (no model is needed: a
+    pendulum hanging down, whose acceleration falls with the force, is pumped by pushing against
+    its motion, and one whose acceleration rises with it, by pushing along).
+
+    :param task: the task (its first chain and control, the step time).
+    :param first: the episode's first observation.
+    """
+
+    def __init__(self, task: Task, first: np.ndarray) -> None:
+        chain = chains_of(task)[0]
+        self.velocity = task.domain.names.index(chain.velocity)
+        self.after = max(PUMP_AFTER_STEPS, round(PUMP_AFTER_S / task.domain.dt_s))
+        self.last_v = float(first[self.velocity])
+        self.n = 0
+        self.sums = np.zeros(3)  # of u, dv and u dv over the n steps so far
+
+    def control(self, t: int, obs: np.ndarray, scheduled: float) -> float:
+        """The first control at step ``t``: ``scheduled`` with the pumping sign once it is known."""
+        if t < self.after or self.n < 2:
+            return scheduled
+        su, sdv, sudv = self.sums
+        effect = np.sign(self.n * sudv - su * sdv)  # the sign of cov(u, dv)
+        motion = np.sign(float(obs[self.velocity]))
+        if effect == 0 or motion == 0:
+            return scheduled
+        return float(effect * motion * abs(scheduled))
+
+    def step(self, applied: float, nxt: np.ndarray) -> None:
+        """Count the step just made: the control applied and the velocity's change."""
+        v = float(nxt[self.velocity])
+        dv, self.last_v = v - self.last_v, v
+        self.n += 1
+        self.sums += (applied, dv, applied * dv)
 
 
 def chains_of(task: Task, periods: Mapping[str, float] | None = None) -> list[Chain]:

@@ -264,11 +264,11 @@ class Learner:
         return bool(loose)
 
     def _experiment(self) -> EpisodeTrace:
-        """One episode of random controls held for random durations (:func:`~qreason.experiment.random_episode`)."""
+        """One experimentation episode (:func:`~qreason.experiment.random_episode`; informed or not)."""
         previous = [t.controls[0] for t in self.traces if t.kind == "experiment"][-1:]
-        trace, _ = random_episode(self.task, self.plant, self.rng, previous[0] if previous else None,
-                                  alternate=self.settings.alternate_experiments, guard=Guard.of(self.task, self.traces))
-        return trace
+        return random_episode(self.task, self.plant, self.rng, previous[0] if previous else None,
+                              alternate=self.settings.alternate_experiments, guard=Guard.of(self.task, self.traces),
+                              informed=self.settings.experiments == "informed")[0]
 
     # -- feedback and refinement ---------------------------------------------------------------
     def _feedback(self, trace: EpisodeTrace) -> None:

@@ -24,8 +24,8 @@ from qreason.errors import InputError
 #: How a reached goal is held (:attr:`ExecutionSettings.hold`).
 HOLDS = ("smooth", "bang-bang")
 
-__all__ = ["HOLDS", "Goal", "Pair", "TRANSITION_MODES", "ExecutionSettings", "LearnerSettings", "PlanRecord",
-           "EpisodeTrace", "EpisodeSummary"]
+__all__ = ["EXPERIMENT_MODES", "HOLDS", "Goal", "Pair", "TRANSITION_MODES", "ExecutionSettings", "LearnerSettings",
+           "PlanRecord", "EpisodeTrace", "EpisodeSummary"]
 
 #: A transition between two qualitative states, by their names: ``("-180/zero", "-180/pos")``.
 Pair = tuple[str, str]
@@ -34,6 +34,8 @@ Goal = str | frozenset[str]
 
 #: The values of :attr:`LearnerSettings.transitions`.
 TRANSITION_MODES = ("hypotheses", "observed")
+#: How experimentation episodes choose their controls (:attr:`LearnerSettings.experiments`).
+EXPERIMENT_MODES = ("random", "informed")
 
 
 @dataclass(frozen=True)
@@ -153,6 +155,12 @@ class LearnerSettings:
     :param explore_after: a planned episode explores from where the plans fail (random controls,
         :mod:`qreason.exploration`) once this many planned episodes in a row have failed to
         succeed and one step failed in each of them (0: never).
+    :param experiments: how an experimentation episode chooses its controls: ``random`` (the
+        paper's: random values held for random durations) or ``informed`` (the same schedule, but
+        after its first second each control step pushes along the motion of the first chain, with
+        the sign of the control's effect measured on the episode's own samples so far: it pumps
+        energy into the chain, which then sweeps its whole range and both sides of every region
+        boundary; :func:`~qreason.experiment.random_episode`).
     :param alternate_experiments: an experimentation episode whose random schedule would start
         pushing the same way as the previous one's is mirrored about the neutral control (as
         likely, and it starts the other way). Random schedules drawn independently start the
@@ -177,6 +185,7 @@ class LearnerSettings:
     max_experimentation: int | None = None
     support_gap: float = math.radians(20.0)
     alternate_experiments: bool = True
+    experiments: str = "random"
     explore_after: int = 2
     sensor_noise: tuple[tuple[str, float], ...] = ()
     estimate_delay: bool = False
@@ -191,6 +200,8 @@ class LearnerSettings:
             raise InputError(f"transitions must be one of {TRANSITION_MODES}, got {self.transitions!r}")
         if self.experimentation < 1:
             raise InputError("at least one experimentation episode is needed to induce a model")
+        if self.experiments not in EXPERIMENT_MODES:
+            raise InputError(f"experiments must be one of {', '.join(EXPERIMENT_MODES)}, got {self.experiments!r}")
         if isinstance(self.sensor_noise, Mapping):  # a description's table
             object.__setattr__(self, "sensor_noise", tuple(sorted(self.sensor_noise.items())))
         try:

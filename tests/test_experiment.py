@@ -8,7 +8,7 @@ import numpy as np
 
 from qreason.domain import ControlVariable, Domain, Variable
 from qreason.domains import get_task
-from qreason.experiment import chains_of, episode_samples, experiment, random_episode
+from qreason.experiment import Pump, chains_of, episode_samples, experiment, random_episode
 from qreason.samples import wrap
 from qreason.task import Task
 
@@ -148,3 +148,48 @@ def test_derivative_names_are_free():
     assert learner.model is not None
     constraints = {(c.dependent, c.action, c.sign) for r in learner.model.regions for c in r.constraints}
     assert constraints == {("acceleration", "u", 1)}
+
+
+def test_an_informed_experiment_swings_the_pole_high_on_both_sides():
+    """Pumping with the measured sign swings the hanging pole high on both sides: past +-90 deg, where the
+    force's effect changes sign (the boundary a random episode often leaves without samples)."""
+    task = get_task("cartpole")
+
+    def both_sides(observations: np.ndarray) -> bool:
+        theta = np.degrees(wrap(observations[:, 0], 2 * math.pi))
+        return bool(np.any((theta > 0) & (theta < 75)) and np.any((theta < 0) & (theta > -75)))
+
+    one_sided = 0
+    for seed in range(8):
+        trace, segments = random_episode(task, task.make_plant(), np.random.default_rng(seed), informed=True)
+        assert both_sides(trace.observations)
+        random, _ = random_episode(task, task.make_plant(), np.random.default_rng(seed))
+        one_sided += not both_sides(random.observations)
+        assert len(segments) == len(trace.controls) and segments[-1] > 0
+        assert np.all(np.abs(trace.controls) <= 100.0)
+        assert len(np.unique(np.round(np.abs(trace.controls[60:, 0]), 6))) > 5  # the magnitudes still vary
+    assert one_sided >= 2  # random schedules of the same seeds leave a side unvisited now and then
+
+
+def _pumped(gain: float, steps: int = 200) -> list[float]:
+    """Speeds of a double integrator ``v' = gain u`` driven by :class:`Pump` (dt 0.02 s)."""
+    domain = Domain((Variable("x", "m", band=0.01), Variable("x_dot", "m/s", band=0.01)),
+                    (("x", "x_dot"), ("x_dot", "x_ddot")), (ControlVariable("u", "N", -1.0, 1.0),),
+                    initial={"x": 0.0, "x_dot": 0.0}, goal={"x": 0.5, "x_dot": 0.0}, dt_s=0.02)
+    task = Task("pumped", domain, DoubleIntegrator, ("x_ddot",), ("x", "x_dot"), episode_steps=steps)
+    rng = np.random.default_rng(0)
+    state = np.array([0.0, 0.0])
+    pump = Pump(task, state)
+    speeds = []
+    for t in range(steps):
+        u = pump.control(t, state, float(rng.uniform(-1, 1)))
+        state = state + 0.02 * np.array([state[1], gain * u])
+        pump.step(u, state)
+        speeds.append(abs(state[1]))
+    return speeds
+
+
+def test_the_pump_pushes_along_the_motion_whichever_sign_the_control_has():
+    for gain in (2.0, -2.0):
+        speeds = _pumped(gain)
+        assert speeds[-1] > 0.5 * 2.0 * 0.02 * (200 - 50)  # accelerating nearly all the time after the warm-up

@@ -9,6 +9,7 @@ import pytest
 
 from qreason.domains import get_task
 from qreason.episode import run_planned_episode
+from qreason.errors import InputError
 from qreason.learner import Learner, LearnerSettings
 from qreason.records import ExecutionSettings
 from qreason.targets import step_goal
@@ -202,3 +203,26 @@ def test_state_round_trip_keeps_the_incremental_fields():
     assert a.fields == b.fields
     assert np.array_equal(a.induction.labels, b.induction.labels)
     assert [s.plans for s in a.summaries] == [s.plans for s in b.summaries]
+
+
+def test_a_learner_state_pickles_without_its_caches():
+    """A state sent to another process (a pool, ray) pickles; the caches stay behind and are rebuilt."""
+    import pickle
+
+    a = _train(2, 5)
+    b = Learner.from_state(get_task("cartpole"), pickle.loads(pickle.dumps(a.state())))
+    assert b.induction.index is None and "_buffer" not in b.samples.__dict__
+    a.run_episode()
+    b.run_episode()
+    assert a.summaries[-1].reward == b.summaries[-1].reward
+
+
+def test_one_informed_experiment_and_the_first_plan_balances():
+    learner = _train(0, 2, experiments="informed", experimentation=1)
+    assert [s.kind for s in learner.summaries] == ["experiment", "planned"]
+    assert learner.summaries[1].balanced
+
+
+def test_experiments_must_be_random_or_informed():
+    with pytest.raises(InputError, match="experiments must be one of random, informed"):
+        LearnerSettings(experiments="pumped")

@@ -37,7 +37,12 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "--init-from the source run's) or a domain description file")
     p.add_argument("--episodes", type=int, default=None,
                    help="episodes in all, experimentation included (60; with --resume: the run's own)")
-    p.add_argument("--experimentation", type=int, default=3, help="random experimentation episodes first (3)")
+    p.add_argument("--experimentation", type=int, default=None,
+                   help="experimentation episodes first (3; 1 with --experiments informed)")
+    p.add_argument("--experiments", choices=["random", "informed"], default="random",
+                   help="random: random controls held for random times (the paper's); informed: the same, but "
+                   "after a second each step pushes along the motion with the control's measured sign (pumping), "
+                   "so one episode sweeps the whole range (random)")
     p.add_argument("--max-experimentation", type=int, default=None, metavar="N",
                    help="experiment on (one episode at a time, up to N in all) while a region boundary of the "
                    "induced model lies in a gap of the samples wider than 20 deg (default: 6, or --experimentation if "
@@ -108,6 +113,8 @@ def _settings(args: argparse.Namespace):
 
     if args.episodes is not None:
         check_episodes(args.episodes)
+    if args.experimentation is None:
+        args.experimentation = 1 if args.experiments == "informed" else 3
     if args.experimentation < 1:
         raise InputError(f"--experimentation must be >= 1, got {args.experimentation}")
     if args.max_experimentation is not None and args.max_experimentation < args.experimentation:
@@ -131,6 +138,7 @@ def _settings(args: argparse.Namespace):
                            execution=execution, rules_dir=args.rules, discover_landmarks=not args.no_landmarks,
                            switch_margin=args.switch_margin, max_experimentation=args.max_experimentation,
                            alternate_experiments=not args.no_alternate, explore_after=args.explore_after,
+                           experiments=args.experiments,
                            sensor_noise=_sensor_noise(args.sensor_noise), estimate_delay=auto)
 
 

@@ -218,3 +218,14 @@ def test_sensor_noise_takes_name_number_pairs(tmp_path, capsys):
         err = capsys.readouterr().err.strip()
         assert err.count("\n") == 0 and words in err, err
     assert not (tmp_path / "r").exists()
+
+
+def test_informed_experiments_from_the_command_line(tmp_path):
+    """``--experiments informed`` takes one experimentation episode unless told otherwise, and says so."""
+    out = tmp_path / "informed"
+    assert main(["train", "--episodes", "3", "--seed", "0", "--experiments", "informed", "--out", str(out),
+                 "--no-progress"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["kinds"] == ["experiment", "planned", "planned"] and summary["experimentation_episodes"] == 1
+    assert summary["settings"]["experiments"] == "informed" and summary["settings"]["experimentation"] == 1
+    assert summary["first_balanced_episode"] == 2
