@@ -90,7 +90,7 @@ class StateSpace:
     derivatives: tuple[tuple[str, str], ...] = ()
     controls: tuple[str, ...] = ()
     planned: tuple[str, ...] | None = None
-    __transient__ = ("_located",)  # the states :meth:`locate` met: not part of a saved state
+    __transient__ = ("_located", "_parsed")  # the states met and read: not part of a saved state
 
     # -- construction --------------------------------------------------------------------------
     @classmethod
@@ -238,10 +238,15 @@ class StateSpace:
         :param text: the name.
         :raises InputError: wrong number of parts or an unknown value.
         """
-        parts = text.strip().strip("[]").split("/")
-        if len(parts) != len(self.spaces):
-            raise InputError(f"state {text!r} needs {len(self.spaces)} parts ({'/'.join(self.names)})")
-        return QualitativeState(tuple(qs.parse(p) for qs, p in zip(self.spaces, parts, strict=True)))
+        parsed = self.__dict__.setdefault("_parsed", {})  # names read before (plans name few states, often)
+        state = parsed.get(text)
+        if state is None:
+            parts = text.strip().strip("[]").split("/")
+            if len(parts) != len(self.spaces):
+                raise InputError(f"state {text!r} needs {len(self.spaces)} parts ({'/'.join(self.names)})")
+            state = parsed[text] = QualitativeState(tuple(qs.parse(p) for qs, p in zip(self.spaces, parts,
+                                                                                        strict=True)))
+        return state
 
     def moved_on(self, src: str, dst: str) -> bool:
         """Whether some position has a different value in ``dst`` than in ``src`` (not stopped short)."""
