@@ -197,7 +197,8 @@ class FieldSums:
                    control: np.ndarray, u_limits: tuple[float, float], period: float | None = None,
                    bounds: tuple[float, float] | None = None) -> FieldSums:
         """``sums`` with the samples past the ones it holds added: the samples are those it was fed
-        before, and more. New sums over every sample where there are none, or the bins changed.
+        before, and more. New sums over every sample where there are none, the bins changed, or the
+        sums come from a checkpoint of a version whose sums were kept otherwise.
 
         :param sums: the sums so far, or ``None``.
         :param position: every sample's position (the first ``sums.n`` already added).
@@ -208,7 +209,8 @@ class FieldSums:
         :param bounds: the range covered by a linear position (default: the positions' range).
         """
         fresh = cls.for_samples(position, u_limits, period, bounds=bounds)
-        if sums is None or sums.n > len(position) or (sums.low, sums.bin_width, sums.period, sums.u_limits) != (
+        if sums is None or "ref" not in sums.__dict__ or sums.n > len(position) or (
+                sums.low, sums.bin_width, sums.period, sums.u_limits) != (
                 fresh.low, fresh.bin_width, fresh.period, fresh.u_limits):
             sums = fresh
         rows = slice(sums.n, len(position))

@@ -49,9 +49,9 @@ def random_episode(task: Task, plant: Plant, rng: np.random.Generator, previous:
         its control replaces the schedule's (the trace holds the controls applied; a braking run is
         a segment of its own). It learns from every step.
     :param informed: after the first :data:`PUMP_AFTER_S` (at least :data:`PUMP_AFTER_STEPS` steps),
-        the first control keeps the schedule's magnitude but takes the sign that accelerates the
-        first chain's position the way it moves (:class:`Pump`): energy pumping, on any chain,
-        from what this episode has measured so far. The schedule's random magnitudes and hold
+        the first control keeps the schedule's distance from its neutral value but takes the side
+        that accelerates the first chain's position the way it moves (:class:`Pump`): energy
+        pumping, on any chain, from what this episode's first steps measured. The schedule's random magnitudes and hold
         times still vary the control (Padé needs the variety); a step where the effect or the
         motion has no sign keeps the schedule's value.
     :returns: the trace (kind ``experiment``; it stops where the plant terminates the episode) and
@@ -119,9 +119,13 @@ class Pump:
     """Energy pumping on the first chain: push the way it moves, with the control's measured sign.
 
     The sign of the control's effect is that of the covariance of the first control with the
-    change of the first chain's velocity over the episode's steps so far (no model is needed: a
+    change of the first chain's velocity over the steps of the warm-up (no model is needed: a
     pendulum hanging down, whose acceleration falls with the force, is pumped by pushing against
-    its motion, and one whose acceleration rises with it, by pushing along).
+    its motion, and one whose acceleration rises with it, by pushing along). Only the warm-up's
+    steps count: there the control is the random schedule's, independent of the state; once
+    pumped it depends on the motion, and a velocity the plant resets (a car stopped at a wall)
+    would then read as the control's effect. The pumped control is the schedule's distance from
+    the neutral control, on the side the sign says, within the limits.
 
     :param task: the task (its first chain and control, the step time).
     :param first: the episode's first observation.
@@ -129,10 +133,12 @@ class Pump:
 
     def __init__(self, task: Task, first: np.ndarray) -> None:
         chain = chains_of(task)[0]
+        control = task.domain.controls[0]
+        self.neutral, self.low, self.high = control.neutral, control.low, control.high
         self.velocity = task.domain.names.index(chain.velocity)
         self.after = max(PUMP_AFTER_STEPS, round(PUMP_AFTER_S / task.domain.dt_s))
         self.last_v = float(first[self.velocity])
-        self.n = 0
+        self.n = self.steps = 0  # warm-up steps counted, steps made
         self.sums = np.zeros(3)  # of u, dv and u dv over the n steps so far
 
     def control(self, t: int, obs: np.ndarray, scheduled: float) -> float:
@@ -144,14 +150,17 @@ class Pump:
         motion = np.sign(float(obs[self.velocity]))
         if effect == 0 or motion == 0:
             return scheduled
-        return float(effect * motion * abs(scheduled))
+        u = self.neutral + effect * motion * abs(scheduled - self.neutral)
+        return float(min(max(u, self.low), self.high))
 
     def step(self, applied: float, nxt: np.ndarray) -> None:
-        """Count the step just made: the control applied and the velocity's change."""
+        """Count a warm-up step just made: the control applied and the velocity's change."""
         v = float(nxt[self.velocity])
         dv, self.last_v = v - self.last_v, v
-        self.n += 1
-        self.sums += (applied, dv, applied * dv)
+        if self.steps < self.after and math.isfinite(dv) and math.isfinite(applied):
+            self.n += 1
+            self.sums += (applied, dv, applied * dv)
+        self.steps += 1
 
 
 def chains_of(task: Task, periods: Mapping[str, float] | None = None) -> list[Chain]:

@@ -171,25 +171,56 @@ def test_an_informed_experiment_swings_the_pole_high_on_both_sides():
     assert one_sided >= 2  # random schedules of the same seeds leave a side unvisited now and then
 
 
-def _pumped(gain: float, steps: int = 200) -> list[float]:
-    """Speeds of a double integrator ``v' = gain u`` driven by :class:`Pump` (dt 0.02 s)."""
+def _pumped(gain: float, limits: tuple[float, float] = (-1.0, 1.0), neutral: float = 0.0,
+            steps: int = 200) -> tuple[list[float], list[float]]:
+    """Speeds of a double integrator ``v' = gain (u - neutral)`` driven by :class:`Pump` (dt 0.02 s), and
+    the controls."""
     domain = Domain((Variable("x", "m", band=0.01), Variable("x_dot", "m/s", band=0.01)),
-                    (("x", "x_dot"), ("x_dot", "x_ddot")), (ControlVariable("u", "N", -1.0, 1.0),),
+                    (("x", "x_dot"), ("x_dot", "x_ddot")),
+                    (ControlVariable("u", "N", limits[0], limits[1], neutral=neutral),),
                     initial={"x": 0.0, "x_dot": 0.0}, goal={"x": 0.5, "x_dot": 0.0}, dt_s=0.02)
     task = Task("pumped", domain, DoubleIntegrator, ("x_ddot",), ("x", "x_dot"), episode_steps=steps)
     rng = np.random.default_rng(0)
     state = np.array([0.0, 0.0])
     pump = Pump(task, state)
-    speeds = []
+    speeds, controls = [], []
     for t in range(steps):
-        u = pump.control(t, state, float(rng.uniform(-1, 1)))
-        state = state + 0.02 * np.array([state[1], gain * u])
+        u = pump.control(t, state, float(rng.uniform(*limits)))
+        state = state + 0.02 * np.array([state[1], gain * (u - neutral)])
         pump.step(u, state)
         speeds.append(abs(state[1]))
-    return speeds
+        controls.append(u)
+    return speeds, controls
 
 
 def test_the_pump_pushes_along_the_motion_whichever_sign_the_control_has():
     for gain in (2.0, -2.0):
-        speeds = _pumped(gain)
+        speeds, _ = _pumped(gain)
         assert speeds[-1] > 0.5 * 2.0 * 0.02 * (200 - 50)  # accelerating nearly all the time after the warm-up
+
+
+def test_the_pump_keeps_the_limits_and_the_neutral_control():
+    """A control in [0, 4] about 2 is pumped about 2 and never leaves its range."""
+    speeds, controls = _pumped(2.0, limits=(0.0, 4.0), neutral=2.0)
+    assert min(controls) >= 0.0 and max(controls) <= 4.0
+    assert speeds[-1] > 0.5 * 2.0 * 0.02 * (200 - 50)
+
+
+def test_a_velocity_the_plant_resets_does_not_turn_the_pump_round():
+    """Once pumped, the control depends on the motion, and a velocity the plant resets (a car stopped
+    at a wall) would read as the control's effect: only the warm-up's steps measure it."""
+    domain = Domain((Variable("x", "m", band=0.01), Variable("x_dot", "m/s", band=0.01)),
+                    (("x", "x_dot"), ("x_dot", "x_ddot")), (ControlVariable("u", "N", -1.0, 1.0),),
+                    initial={"x": 0.0, "x_dot": 0.0}, goal={"x": 0.5, "x_dot": 0.0}, dt_s=0.02)
+    task = Task("walled", domain, DoubleIntegrator, ("x_ddot",), ("x", "x_dot"), episode_steps=300)
+    pump = Pump(task, np.zeros(2))
+    v = 0.0
+    for t in range(pump.after):  # the warm-up: the velocity rises with the control
+        u = 1.0 if t % 2 else -1.0
+        assert pump.control(t, np.array([0.0, v]), u) == u
+        v += 0.01 * u
+        pump.step(u, np.array([0.0, v]))
+    t = pump.after
+    assert pump.control(t, np.array([0.0, 1.0]), -0.5) == 0.5  # moving +: pushed +
+    pump.step(0.5, np.array([0.0, -5.0]))  # the wall throws it back: dv = -6 under a positive push
+    assert pump.control(t + 1, np.array([0.0, -5.0]), 0.5) == -0.5  # moving -: pushed -, the sign unchanged

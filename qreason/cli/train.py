@@ -113,13 +113,13 @@ def _settings(args: argparse.Namespace):
 
     if args.episodes is not None:
         check_episodes(args.episodes)
-    if args.experimentation is None:
-        args.experimentation = 1 if args.experiments == "informed" else 3
-    if args.experimentation < 1:
-        raise InputError(f"--experimentation must be >= 1, got {args.experimentation}")
-    if args.max_experimentation is not None and args.max_experimentation < args.experimentation:
+    experimentation = args.experimentation if args.experimentation is not None else (
+        1 if args.experiments == "informed" else 3)
+    if experimentation < 1:
+        raise InputError(f"--experimentation must be >= 1, got {experimentation}")
+    if args.max_experimentation is not None and args.max_experimentation < experimentation:
         raise InputError(f"--max-experimentation ({args.max_experimentation}) must be at least --experimentation "
-                         f"({args.experimentation})")
+                         f"({experimentation})")
     if args.explore_after < 0:
         raise InputError(f"--explore-after must be >= 0 (0: never explore), got {args.explore_after}")
     if args.explore_repeats is not None and args.explore_repeats < 0:
@@ -134,7 +134,7 @@ def _settings(args: argparse.Namespace):
     execution = ExecutionSettings(depth=args.depth, plan_choice=args.plan_choice, hold=args.hold,
                                   delay_steps=0 if auto else int(args.delay_steps),
                                   explore_repeats=args.explore_repeats)
-    return LearnerSettings(seed=args.seed, experimentation=args.experimentation, transitions=args.transitions,
+    return LearnerSettings(seed=args.seed, experimentation=args.experimentation or 3, transitions=args.transitions,
                            execution=execution, rules_dir=args.rules, discover_landmarks=not args.no_landmarks,
                            switch_margin=args.switch_margin, max_experimentation=args.max_experimentation,
                            alternate_experiments=not args.no_alternate, explore_after=args.explore_after,
@@ -188,6 +188,9 @@ def run(args: argparse.Namespace) -> int:
             raise InputError(f"--switch-margin must lie in [0, 1), got {args.switch_margin}")
         task = get_task(args.domain, plant, args.trust)
         settings = domain_settings(task, _settings(args))  # the description's [learner] / [execution]
+        fixed = (getattr(task, "settings", None) or {}).get("learner", {})
+        if args.experimentation is None and settings.experiments == "informed" and "experimentation" not in fixed:
+            settings = dataclasses.replace(settings, experimentation=1)  # one informed episode unless told
         if args.episodes is not None and args.episodes < settings.experimentation and not args.init_from:
             raise InputError(f"--episodes {args.episodes} ends the run inside its {settings.experimentation} "
                              "experimentation episodes, before any model is induced; give more --episodes or fewer "

@@ -229,3 +229,20 @@ def test_informed_experiments_from_the_command_line(tmp_path):
     assert summary["kinds"] == ["experiment", "planned", "planned"] and summary["experimentation_episodes"] == 1
     assert summary["settings"]["experiments"] == "informed" and summary["settings"]["experimentation"] == 1
     assert summary["first_balanced_episode"] == 2
+
+
+@pytest.mark.parametrize("learner, flags, experimentation", [
+    ('experiments = "informed"', [], 1),  # the description's informed experiments: one, as from the CLI
+    ('experimentation = 5', ["--experiments", "informed"], 5),  # the description's count stands
+])
+def test_informed_experiments_from_a_description(tmp_path, learner, flags, experimentation):
+    from qreason.domains import shipped_path
+
+    text = shipped_path("cartpole").read_text() + f"\n[learner]\n{learner}\n"
+    path = tmp_path / "cartpole-informed.toml"
+    path.write_text(text)
+    out = tmp_path / "run"
+    assert main(["train", "--domain", str(path), "--episodes", str(experimentation + 1), "--seed", "0",
+                 "--out", str(out), "--no-progress", *flags]) == 0
+    settings = json.loads((out / "summary.json").read_text())["settings"]
+    assert settings["experiments"] == "informed" and settings["experimentation"] == experimentation
