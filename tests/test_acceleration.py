@@ -115,3 +115,14 @@ def test_a_small_spread_of_the_control_or_unbounded_limits_keep_the_slope(limits
     field = AccelerationField.fit(theta, 3.0 * u - 1.0, u, limits, period=2 * math.pi)
     np.testing.assert_allclose(field.b1, 3.0, atol=1e-6)
     np.testing.assert_allclose(field.b0, -1.0, atol=1e-5)
+
+
+def test_sums_from_a_checkpoint_of_an_earlier_version_are_built_again():
+    """Sums saved by a version that kept them otherwise (no per-bin reference) are not reused."""
+    theta = np.linspace(-3.0, 3.0, 400)
+    u = np.tile([-1.0, 1.0], 200)
+    sums = FieldSums.brought_up(None, theta, 2 * u, u, (-1.0, 1.0), 2 * math.pi)
+    old = object.__new__(FieldSums)
+    old.__dict__.update({k: v for k, v in sums.__dict__.items() if k != "ref"})  # as the loader rebuilds it
+    again = FieldSums.brought_up(old, theta, 2 * u, u, (-1.0, 1.0), 2 * math.pi)
+    assert again is not old and again.n == 400 and again.field() == sums.field()

@@ -224,3 +224,17 @@ def test_a_velocity_the_plant_resets_does_not_turn_the_pump_round():
     assert pump.control(t, np.array([0.0, 1.0]), -0.5) == 0.5  # moving +: pushed +
     pump.step(0.5, np.array([0.0, -5.0]))  # the wall throws it back: dv = -6 under a positive push
     assert pump.control(t + 1, np.array([0.0, -5.0]), 0.5) == -0.5  # moving -: pushed -, the sign unchanged
+
+
+def test_a_reading_that_is_not_finite_leaves_the_pump_measuring():
+    domain = Domain((Variable("x", "m", band=0.01), Variable("x_dot", "m/s", band=0.01)),
+                    (("x", "x_dot"), ("x_dot", "x_ddot")), (ControlVariable("u", "N", -1.0, 1.0),),
+                    initial={"x": 0.0, "x_dot": 0.0}, goal={"x": 0.5, "x_dot": 0.0}, dt_s=0.02)
+    task = Task("nan", domain, DoubleIntegrator, ("x_ddot",), ("x", "x_dot"), episode_steps=300)
+    pump = Pump(task, np.zeros(2))
+    v = 0.0
+    for t in range(pump.after):
+        u = 1.0 if t % 2 else -1.0
+        v += 0.01 * u
+        pump.step(u, np.array([0.0, math.nan if t == 5 else v]))
+    assert pump.control(pump.after, np.array([0.0, 1.0]), -0.5) == 0.5
