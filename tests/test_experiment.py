@@ -171,15 +171,20 @@ def test_an_informed_experiment_swings_the_pole_high_on_both_sides():
     assert one_sided >= 2  # random schedules of the same seeds leave a side unvisited now and then
 
 
-def _pumped(gain: float, limits: tuple[float, float] = (-1.0, 1.0), neutral: float = 0.0,
-            steps: int = 200) -> tuple[list[float], list[float]]:
-    """Speeds of a double integrator ``v' = gain (u - neutral)`` driven by :class:`Pump` (dt 0.02 s), and
-    the controls."""
+def _integrator(limits: tuple[float, float] = (-1.0, 1.0), neutral: float = 0.0, steps: int = 300) -> Task:
+    """A double integrator ``x'' = u`` at 50 Hz, the task the pump's tests drive."""
     domain = Domain((Variable("x", "m", band=0.01), Variable("x_dot", "m/s", band=0.01)),
                     (("x", "x_dot"), ("x_dot", "x_ddot")),
                     (ControlVariable("u", "N", limits[0], limits[1], neutral=neutral),),
                     initial={"x": 0.0, "x_dot": 0.0}, goal={"x": 0.5, "x_dot": 0.0}, dt_s=0.02)
-    task = Task("pumped", domain, DoubleIntegrator, ("x_ddot",), ("x", "x_dot"), episode_steps=steps)
+    return Task("integrator", domain, DoubleIntegrator, ("x_ddot",), ("x", "x_dot"), episode_steps=steps)
+
+
+def _pumped(gain: float, limits: tuple[float, float] = (-1.0, 1.0), neutral: float = 0.0,
+            steps: int = 200) -> tuple[list[float], list[float]]:
+    """Speeds of a double integrator ``v' = gain (u - neutral)`` driven by :class:`Pump` (dt 0.02 s), and
+    the controls."""
+    task = _integrator(limits, neutral, steps)
     rng = np.random.default_rng(0)
     state = np.array([0.0, 0.0])
     pump = Pump(task, state)
@@ -209,10 +214,7 @@ def test_the_pump_keeps_the_limits_and_the_neutral_control():
 def test_a_velocity_the_plant_resets_does_not_turn_the_pump_round():
     """Once pumped, the control depends on the motion, and a velocity the plant resets (a car stopped
     at a wall) would read as the control's effect: only the warm-up's steps measure it."""
-    domain = Domain((Variable("x", "m", band=0.01), Variable("x_dot", "m/s", band=0.01)),
-                    (("x", "x_dot"), ("x_dot", "x_ddot")), (ControlVariable("u", "N", -1.0, 1.0),),
-                    initial={"x": 0.0, "x_dot": 0.0}, goal={"x": 0.5, "x_dot": 0.0}, dt_s=0.02)
-    task = Task("walled", domain, DoubleIntegrator, ("x_ddot",), ("x", "x_dot"), episode_steps=300)
+    task = _integrator()
     pump = Pump(task, np.zeros(2))
     v = 0.0
     for t in range(pump.after):  # the warm-up: the velocity rises with the control
@@ -227,10 +229,7 @@ def test_a_velocity_the_plant_resets_does_not_turn_the_pump_round():
 
 
 def test_a_reading_that_is_not_finite_leaves_the_pump_measuring():
-    domain = Domain((Variable("x", "m", band=0.01), Variable("x_dot", "m/s", band=0.01)),
-                    (("x", "x_dot"), ("x_dot", "x_ddot")), (ControlVariable("u", "N", -1.0, 1.0),),
-                    initial={"x": 0.0, "x_dot": 0.0}, goal={"x": 0.5, "x_dot": 0.0}, dt_s=0.02)
-    task = Task("nan", domain, DoubleIntegrator, ("x_ddot",), ("x", "x_dot"), episode_steps=300)
+    task = _integrator()
     pump = Pump(task, np.zeros(2))
     v = 0.0
     for t in range(pump.after):
