@@ -84,7 +84,8 @@ def test_ctrl_c_keeps_finished_results_exits_130_and_resumes(tmp_path, target):
     out = tmp_path / "sweep"
     results = out / bench.RESULTS
     runs = 6
-    cmd = [sys.executable, "-m", "qreason", *_bench_args(out, runs, 5, 2)]
+    # runs long enough (40 episodes, about a second each) that the interrupt lands while some are left
+    cmd = [sys.executable, "-m", "qreason", *_bench_args(out, runs, 40, 2)]
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")]))}
     proc = subprocess.Popen(cmd, cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True)  # its own process group, as a terminal gives it
