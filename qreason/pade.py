@@ -44,7 +44,8 @@ from qreason.defaults import LOCAL_MODELS, PADE_ALPHA, PADE_K, PADE_LOCAL_MODEL,
 from qreason.errors import InputError
 
 __all__ = [
-    "LOCAL_MODELS", "WEIGHTS", "PadeOptions", "PadeResult", "circular_span", "select_neighbours", "tube_derivative",
+    "LOCAL_MODELS", "WEIGHTS", "PadeOptions", "PadeResult", "circular_span", "largest_gap", "select_neighbours",
+    "tube_derivative",
     "tube_signs",
 ]
 
@@ -120,11 +121,24 @@ def circular_span(values: np.ndarray, period: float) -> float:
     :param values: the values (radians for an angle).
     :param period: the period.
     """
+    gap = largest_gap(values, period)
+    return period if gap is None else float(period - gap[2])
+
+
+def largest_gap(values: np.ndarray, period: float) -> tuple[float, float, float] | None:
+    """``(start, end, width)`` of the widest arc holding no value of a circular variable (``end`` may
+    exceed ``period`` where the arc wraps), or ``None`` for fewer than two values.
+
+    :param values: the values.
+    :param period: the period.
+    """
     ang = np.sort(np.mod(np.asarray(values, dtype=float), period))
     if ang.size < 2:
-        return period
+        return None
     gaps = np.diff(np.concatenate([ang, [ang[0] + period]]))
-    return float(period - gaps.max())
+    at = int(np.argmax(gaps))
+    end = ang[at + 1] if at + 1 < ang.size else ang[0] + period
+    return float(ang[at]), float(end), float(gaps[at])
 
 
 def _scaled(inputs: np.ndarray, periods: Sequence[float | None]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

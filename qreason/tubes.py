@@ -29,7 +29,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from qreason.pade import PadeOptions, PadeResult, circular_span, select_neighbours, tube_signs
+from qreason.pade import PadeOptions, PadeResult, largest_gap, select_neighbours, tube_signs
 
 __all__ = ["TubeIndex"]
 
@@ -45,15 +45,12 @@ class _Column:
             self.scale = span if span > 0 else 1.0
             self.box = 0.0
             return
-        span = circular_span(values, period)
+        gap = largest_gap(values, period)  # its width fixes the scaling, as circular_span says
+        span = period if gap is None else float(period - gap[2])
         self.scale = span if span > 0 else 1.0
         self.box = period / self.scale
-        ang = np.sort(np.mod(values, period))
-        gaps = np.diff(np.concatenate([ang, [ang[0] + period]])) if ang.size >= 2 else np.array([period])
-        at = int(np.argmax(gaps))
-        self.gap_low = float(ang[at]) if ang.size >= 2 else 0.0  # the largest gap: (gap_low, gap_high)
-        self.gap_high = float(ang[at + 1]) if at + 1 < ang.size else float(ang[0] + period)
-        self.few = ang.size < 2
+        self.few = gap is None
+        self.gap_low, self.gap_high = (gap[0], gap[1]) if gap is not None else (0.0, 0.0)
 
     def keeps(self, values: np.ndarray) -> bool:
         """Whether ``values`` leave the scaling as it is (no new extreme; no value in the largest gap)."""
