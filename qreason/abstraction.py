@@ -21,12 +21,12 @@ from qreason.records import EpisodeTrace
 from qreason.statespace import StateSpace, as_trace
 from qreason.transitions import Action
 
-__all__ = ["abstract_trace", "executed_path"]
+__all__ = ["abstract_trace", "abstract_traces", "executed_path"]
 
 log = logging.getLogger(__name__)
 
 def _interpolate(
-    space: StateSpace, x0: np.ndarray, x1: np.ndarray, delta: np.ndarray, dt_s: float, m: int
+    space: StateSpace, x0: np.ndarray, x1: np.ndarray, delta: np.ndarray, dt_s: float | np.ndarray, m: int
 ) -> np.ndarray:
     """``(steps, m, k)`` sub-step values after each of ``steps`` samples (the last is the next sample)."""
     tau = (np.arange(1, m + 1) / m)[None, :]
@@ -85,17 +85,41 @@ def abstract_trace(
     :param substeps: sub-steps per time step to start with.
     :param max_substeps: the most sub-steps tried.
     """
-    trace = as_trace(trace, len(space.spaces))
-    n = len(trace) - 1
-    if controls is not None:
-        controls = np.asarray(controls, dtype=float).reshape(len(controls), -1)
-        if controls.shape[1] != len(control_vars) or len(controls) < n:
-            raise InputError(f"controls must have shape ({n}, {len(control_vars)}), got {controls.shape}")
-    if n < 1:
-        return []
-    x0, x1 = trace[:-1], trace[1:]
+    return abstract_traces(space, [(trace, dt_s, controls)], control_vars, substeps, max_substeps)[0]
+
+
+def abstract_traces(
+    space: StateSpace,
+    traces: Sequence[tuple[np.ndarray, float, np.ndarray | None]],
+    control_vars: Sequence[ControlVariable] = (),
+    substeps: int = 10,
+    max_substeps: int = 1000,
+) -> list[list[tuple[str, str, Action]]]:
+    """:func:`abstract_trace` of several traces at once (their steps in one array: the same result, faster).
+
+    :param traces: ``(trace, dt_s, controls)`` per trace, as :func:`abstract_trace` takes them.
+    """
+    parts, dts, ctrls, offsets = [], [], [], [0]
+    for trace, dt_s, controls in traces:
+        trace = as_trace(trace, len(space.spaces))
+        n = max(len(trace) - 1, 0)
+        if controls is not None:
+            controls = np.asarray(controls, dtype=float).reshape(len(controls), -1)
+            if controls.shape[1] != len(control_vars) or len(controls) < n:
+                raise InputError(f"controls must have shape ({n}, {len(control_vars)}), got {controls.shape}")
+        parts.append(trace)
+        dts.append(np.full(n, float(dt_s)))
+        ctrls.append(controls)
+        offsets.append(offsets[-1] + n)
+    out: list[list[tuple[str, str, Action]]] = [[] for _ in traces]
+    if offsets[-1] == 0:
+        return out
+    x0 = np.concatenate([t[:-1] for t in parts if len(t) > 1])
+    x1 = np.concatenate([t[1:] for t in parts if len(t) > 1])
+    dt = np.concatenate(dts)[:, None]  # (steps, 1): broadcast over the sub-steps
+    owner = np.repeat(np.arange(len(traces)), np.diff(offsets))  # the trace of every step
     delta = x1 - x0
-    broken = np.zeros(n, dtype=bool)
+    broken = np.zeros(len(x0), dtype=bool)
     for j, qs in enumerate(space.spaces):
         span = qs.high - qs.low
         if math.isfinite(span):
@@ -109,20 +133,34 @@ def abstract_trace(
             "%d steps jump across a range that is not circular: the trace breaks there", int(broken.sum())
         )
     start = _indices(space, x0)
-    first = np.concatenate([start[:, None, :], _indices(space, _interpolate(space, x0, x1, delta, dt_s, substeps))],
+    first = np.concatenate([start[:, None, :], _indices(space, _interpolate(space, x0, x1, delta, dt, substeps))],
                            axis=1)  # (n, substeps + 1, k): every step's sub-states at the first resolution
     finer: dict[int, np.ndarray] = {}  # the steps that needed more sub-steps: their sub-states
     todo = np.flatnonzero(_skips(space, first) & ~broken)
     m = substeps
     while len(todo) and m < max_substeps:
         m = min(m * 4, max_substeps)
-        sub = _indices(space, _interpolate(space, x0[todo], x1[todo], delta[todo], dt_s, m))
+        sub = _indices(space, _interpolate(space, x0[todo], x1[todo], delta[todo], dt[todo], m))
         full = np.concatenate([start[todo, None, :], sub], axis=1)
         finer.update(zip(todo.tolist(), full, strict=True))
         todo = todo[_skips(space, full)]
-    moved = (first[:, 1:] != first[:, :-1]).any(axis=2).any(axis=1)  # a step whose state changes
-    moved[list(finer)] = True
-    moved &= ~broken
+    # every change between two consecutive sub-states, in time order: (step, from, to)
+    change = (first[:, 1:] != first[:, :-1]).any(axis=2)  # (n, substeps)
+    change[list(finer)] = False
+    change[broken] = False
+    rows, cols = np.nonzero(change)
+    src, dst = [first[rows, cols]], [first[rows, cols + 1]]
+    steps = [rows]
+    for i, seq in finer.items():
+        if broken[i]:
+            continue
+        c = np.flatnonzero((seq[1:] != seq[:-1]).any(axis=1))
+        src.append(seq[c])
+        dst.append(seq[c + 1])
+        steps.append(np.full(len(c), i))
+    step = np.concatenate(steps)
+    order = np.argsort(step, kind="stable")
+    step, src_at, dst_at = step[order], np.concatenate(src)[order], np.concatenate(dst)[order]
     labels = [[v.label for v in qs.values()] for qs in space.spaces]
     names: dict[tuple[int, ...], str] = {}
 
@@ -131,20 +169,15 @@ def abstract_trace(
             names[idx] = "/".join(labels[j][i] for j, i in enumerate(idx))
         return names[idx]
 
-    out: list[tuple[str, str, Action]] = []
-    for i in np.flatnonzero(moved).tolist():
-        seq = finer.get(i)
-        if seq is None:
-            seq = first[i]
-        changes = np.flatnonzero((seq[1:] != seq[:-1]).any(axis=1))
-        if not len(changes):
-            continue
-        action = Action()
+    actions: dict[tuple[str, ...], Action] = {}  # one object per qualitative action met
+    for i, a, b in zip(step.tolist(), map(tuple, src_at.tolist()), map(tuple, dst_at.tolist()), strict=True):
+        t = int(owner[i])
+        action, controls = Action(), ctrls[t]
         if controls is not None:
-            dirs = zip(control_vars, controls[i], strict=True)
-            action = Action(tuple((c.name, c.direction(float(u))) for c, u in dirs))
-        for c in changes.tolist():
-            out.append((name(tuple(seq[c].tolist())), name(tuple(seq[c + 1].tolist())), action))
+            dirs = tuple(c.direction(float(u)) for c, u in zip(control_vars, controls[i - offsets[t]], strict=True))
+            action = actions.get(dirs) or actions.setdefault(
+                dirs, Action(tuple((c.name, d) for c, d in zip(control_vars, dirs, strict=True))))
+        out[t].append((name(a), name(b), action))
     return out
 
 

@@ -37,7 +37,7 @@ from qreason.expression import observe_all
 from qreason.goal import in_region
 from qreason.guard import Guard
 from qreason.io import atomic_path
-from qreason.planner import CachedPlans
+from qreason.plannercache import CachedPlans
 from qreason.records import EpisodeTrace, LearnerSettings
 from qreason.rules import rule_files
 from qreason.safestate import load_state, save_state

@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from qreason.abstraction import abstract_trace
+from qreason.abstraction import abstract_traces
 from qreason.acceleration import AccelerationField, FieldSums
 from qreason.assembly import chains, hold_supported, make_executor, make_planner
 from qreason.delay import applied_controls
@@ -39,8 +39,9 @@ from qreason.knowledge import StartingKnowledge
 from qreason.linearhold import LinearHold, blas_libraries, fit_linear_hold, needs_linear_hold
 from qreason.memory import PlanMemory
 from qreason.model import QualitativeModel, model_changes
-from qreason.planner import CachedPlans, Planner
-from qreason.records import EpisodeSummary, EpisodeTrace, ExecutionSettings, LearnerSettings, Pair
+from qreason.planner import Planner
+from qreason.plannercache import CachedPlans, KeptPlanner
+from qreason.records import EpisodeSummary, EpisodeTrace, ExecutionSettings, LearnerSettings
 from qreason.regions import Induction, TreeOptions, induce_full, make_settings
 from qreason.samples import Samples
 from qreason.situation import situation_facts
@@ -93,10 +94,7 @@ class Learner:
         # rebuilt, never saved
         self._plant: Plant | None = None  # built at the first episode (explaining a run builds none)
         self.time_limit = TimeLimit()  # on each grounding and solving call (--time-limit); not saved
-        self._planner: Planner | None = None
-        self._planner_key: tuple | None = None
-        self._cache: CachedPlans | None = None
-        self._cached_pairs: set[Pair] = set()
+        self._planners = self._kept_planner()
 
     @classmethod
     def from_knowledge(cls, task: Task, settings: LearnerSettings, knowledge: StartingKnowledge) -> Learner:
@@ -133,7 +131,7 @@ class Learner:
         return learner
 
     # -- checkpoints ---------------------------------------------------------------------------
-    _TRANSIENT = ("task", "_planner", "_planner_key", "_plant", "_cache", "_cached_pairs", "time_limit", "_blas")
+    _TRANSIENT = ("task", "_planners", "_plant", "time_limit", "_blas")
 
     def state(self) -> dict[str, Any]:
         """Everything needed to continue the run (the random generator's state included).
@@ -160,7 +158,7 @@ class Learner:
     def set_time_limit(self, limit: TimeLimit) -> None:
         """Limit each grounding and solving call from now on (a planner built before is rebuilt)."""
         self.time_limit = limit
-        self._planner = self._planner_key = self._cache = None
+        self._planners = self._kept_planner()
 
     @property
     def plant(self) -> Plant:
@@ -244,7 +242,7 @@ class Learner:
         """Keep the plan that worked expressed over the current space (data for the next episode and the writers)."""
         if self.memory.remembered is not None and self.space is not None:
             self.memory.update_preferred(self.space, self.task.domain,
-                                         lambda goal: self.planner().knowledge(goal).edges)
+                                         lambda goal: self._plans_source().planner.knowledge(goal).edges)
         else:
             self.memory.preferred = None
 
@@ -364,13 +362,13 @@ class Learner:
         assert self.space is not None
         domain = self.task.domain
         controls = list(domain.controls)
-        evidence = self.prior_traces + self.traces
-        for k in range(self._abstracted, len(evidence)):
-            trace = evidence[k]
-            dt_s = self.prior_dt_s if k < len(self.prior_traces) else domain.dt_s
-            applied = applied_controls(trace.controls, self.settings.execution.delay_steps if k >= len(
-                self.prior_traces) else self.prior_delay_steps, np.array([c.neutral for c in controls]))
-            self.transitions.add_steps(abstract_trace(self.space, trace.observations, dt_s, applied, controls))
+        evidence, prior = self.prior_traces + self.traces, len(self.prior_traces)
+        neutral = [c.neutral for c in controls]
+        batch = [(evidence[k].observations, self.prior_dt_s if k < prior else domain.dt_s, applied_controls(
+            evidence[k].controls, self.settings.execution.delay_steps if k >= prior else self.prior_delay_steps,
+            np.array(neutral))) for k in range(self._abstracted, len(evidence))]
+        for steps in abstract_traces(self.space, batch, controls):  # in one array: a new space abstracts all
+            self.transitions.add_steps(steps)
         self._abstracted = len(evidence)
 
     def _space_for(self, model: QualitativeModel) -> StateSpace:
@@ -413,26 +411,21 @@ class Learner:
         ``transitions.lp``, but the loop gives them to the planner only as bars for the episode
         in which they happened (soft negative evidence): a permanent bar cuts the goal off.
         """
-        assert self.space is not None
+        loop = self._plans_source().planner
+        if isinstance(loop, Planner):
+            return loop
+        assert self.space is not None  # the loop answers through a planner of a renamed space: ground one
         observed = TransitionTable(observed={p: dict(a) for p, a in self.transitions.observed.items()})
-        key = (self.space, self.model)  # equal spaces and models give the same facts
-        if self._planner is None or key != self._planner_key:
-            planner = make_planner(self.settings, self.space, self.model, observed, time_limit=self.time_limit)
-            self._planner, self._planner_key = planner, key
-            self._cache = CachedPlans(planner)
-            self._cached_pairs = set(observed.observed)
-        elif set(observed.observed) != self._cached_pairs:
-            # same space and model, new observations: flipped as externals (multi-shot), no re-grounding
-            self._planner.update(observed)
-            assert self._cache is not None
-            self._cache.clear()
-            self._cached_pairs = set(observed.observed)
-        return self._planner
+        return make_planner(self.settings, self.space, self.model, observed, time_limit=self.time_limit)
+
+    def _kept_planner(self) -> KeptPlanner:
+        """The loop's planner, grounded again only where the situation changes more than names."""
+        return KeptPlanner(lambda space, model: make_planner(self.settings, space, model, TransitionTable(),
+                                                             time_limit=self.time_limit))
 
     def _plans_source(self) -> CachedPlans:
-        self.planner()
-        assert self._cache is not None
-        return self._cache
+        assert self.space is not None
+        return self._planners.plans_for(self.space, self.model, self.transitions.observed)
 
     def chains(self, planned_only: bool = False) -> list[Chain]:
         """The derivative chain of every induced acceleration, with its period once discovered circular

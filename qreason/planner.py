@@ -42,7 +42,7 @@ from qreason.rules import rule_files
 from qreason.timelimit import TimeLimit
 from qreason.transitions import TransitionTable
 
-__all__ = ["Planner", "CachedPlans"]
+__all__ = ["Planner"]
 
 log = logging.getLogger(__name__)
 
@@ -96,6 +96,7 @@ class Planner:
         self._discontinuous: set[Pair] = set()  # observed through update(), no continuous/2 pair
         self._query: dict[str, set[clingo.Symbol]] = {}  # the query externals now true, per kind
         self._normal: dict[tuple[str, ...], str] | None = None  # normalised name -> state name
+        self._seen_facts: set[clingo.Symbol] | None = None  # seen/2 facts of the program (set_seen)
 
     # -- loading -------------------------------------------------------------------------------
     def load(self, path: str | os.PathLike[str]) -> None:
@@ -137,6 +138,33 @@ class Planner:
                 self._discontinuous.add((src, dst))
         for src, dst in table.failed:
             self._assign(clingo.Function("failure", [clingo.String(src), clingo.String(dst)]), True)
+
+    def set_seen(self, pairs: Iterable[Pair]) -> None:
+        """Make exactly ``pairs`` the observed transitions (externals set true, every other ``seen/2`` false).
+
+        For a planner whose facts hold no ``observed/4`` (those cannot be unseen): a learner whose
+        state space was re-abstracted keeps its grounding (:mod:`qreason.relabel`).
+
+        :param pairs: the observed ``(src, dst)`` transitions.
+        """
+        ctl = self._control()
+        wanted = set(pairs)
+        for src, dst in wanted:
+            for name in (src, dst):
+                if name not in self._states:
+                    raise InputError(f"transition {src} -> {dst}: unknown state {name!r}")
+        self._version += 1
+        syms = {clingo.Function("seen", [clingo.String(s), clingo.String(t)]): (s, t) for s, t in wanted}
+        if self._seen_facts is None:
+            self._seen_facts = {a.symbol for a in ctl.symbolic_atoms.by_signature("seen", 2) if a.is_fact}
+        if self._seen_facts - syms.keys():
+            raise RuntimeError(f"{min(self._seen_facts - syms.keys())} is a fact of the loaded program: it "
+                               "cannot be unseen (load the situation without observed/4)")
+        for sym in [s for s in self._true if s.name == "seen" and s not in syms]:
+            ctl.assign_external(sym, False)
+            self._true.discard(sym)
+        self._discontinuous = {pair for sym, pair in syms.items()
+                               if not self._assign(sym, True) and not self._is_fact(sym)}
 
     def _before_ground(self, what: str) -> None:
         if self._ctl is not None:
@@ -399,22 +427,3 @@ def _normal(name: str) -> tuple[str, ...]:
                 tokens.append(token)
         out.append("..".join(tokens))
     return tuple(out)
-
-
-class CachedPlans:
-    """Remembers a planner's answers until its situation changes (the same query recurs every episode)."""
-
-    def __init__(self, planner: Planner) -> None:
-        self.planner = planner
-        self._answers: dict[tuple, list[Plan]] = {}
-
-    def plans(self, init: str, goal: Goal, depth: int, *, barred: Iterable[Pair] = ()) -> list[Plan]:
-        """:meth:`Planner.plans`, from memory when asked the same before."""
-        key = (init, goal, depth, tuple(sorted(barred)))
-        if key not in self._answers:
-            self._answers[key] = self.planner.plans(init, goal, depth, barred=barred)
-        return self._answers[key]
-
-    def clear(self) -> None:
-        """Forget every answer (the situation changed)."""
-        self._answers.clear()

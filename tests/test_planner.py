@@ -406,7 +406,7 @@ def test_discontinuous_update_is_rejected() -> None:
 
 
 def test_cached_plans_answer_from_memory_until_cleared(fig3_planner: Planner) -> None:
-    from qreason.planner import CachedPlans
+    from qreason.plannercache import CachedPlans
 
     calls = []
 

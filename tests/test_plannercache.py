@@ -1,0 +1,199 @@
+"""The loop's planner kept across a moved landmark (qreason.plannercache) and the batched abstraction."""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import asdict
+
+import numpy as np
+import pytest
+
+import qreason.plannercache as plannercache
+from qreason.abstraction import abstract_trace, abstract_traces
+from qreason.assembly import make_planner
+from qreason.domains import get_task
+from qreason.learner import Learner, LearnerSettings
+from qreason.planner import Planner
+from qreason.plannercache import KeptPlanner, RelabelledPlanner, relabelling
+from qreason.plans import Plan, PlanStep
+from qreason.situation import situation_facts
+from qreason.statespace import StateSpace
+from qreason.transitions import TransitionTable
+
+
+@pytest.fixture(scope="module")
+def tuned() -> Learner:
+    """A cart-pole learner just past its switching landmark's discovery (seed 0, 6 episodes)."""
+    learner = Learner(get_task("cartpole"), LearnerSettings(seed=0))
+    while not learner.switches:
+        learner.run_episode()
+        assert learner.episode < 20, "no switching landmark discovered"
+    return learner
+
+
+def _moved(learner: Learner, by_rad: float) -> StateSpace:
+    """The learner's space with its switching landmark moved by ``by_rad``."""
+    sw = learner.switches[0]
+    assert learner.model is not None
+    base = StateSpace.from_domain(learner.task.domain, learner.model, circular=learner._circular,
+                                  planned=learner.space.planned if learner.space else None)
+    return base.with_landmark(sw.variable, sw.value + by_rad)
+
+
+def _observed(learner: Learner, space: StateSpace) -> TransitionTable:
+    table = TransitionTable()
+    controls = list(learner.task.domain.controls)
+    for t in learner.traces:
+        table.add_steps(abstract_trace(space, t.observations, learner.task.domain.dt_s, t.controls, controls))
+    return table
+
+
+def test_relabelling_maps_the_moved_landmark_and_nothing_else(tuned: Learner) -> None:
+    old, new = _moved(tuned, 0.0), _moved(tuned, math.radians(0.5))
+    names = relabelling(old, new, tuned.model)
+    assert names is not None and set(names) == {s.name for s in new.states()}
+    assert set(names.values()) == {s.name for s in old.states()}
+    renamed = {a: b for a, b in names.items() if a != b}
+    moved = [v for v in new.space(tuned.switches[0].variable).values() if v.label not in
+             {u.label for u in old.space(tuned.switches[0].variable).values()}]
+    assert len(moved) == 3  # the landmark and the intervals on its two sides
+    labels = {v.label for v in moved}
+    assert all(set(a.split("/")) & labels for a in renamed)  # only states on the moved values are renamed
+    assert len(renamed) == 3 * len(new.space(new.names[1]).values())
+    assert relabelling(old, old, tuned.model) == {s.name: s.name for s in old.states()}
+
+
+def test_relabelling_refuses_a_different_space(tuned: Learner) -> None:
+    old = _moved(tuned, 0.0)
+    sw = tuned.switches[0]
+    crossed = _moved(tuned, -sw.value - math.radians(10.0) if sw.value > 0 else -sw.value + math.radians(10.0))
+    assert relabelling(old, crossed, tuned.model) is None  # past 0 deg: other regions, other signs
+    more = old.with_landmark(sw.variable, sw.value + math.radians(3.0))
+    assert relabelling(old, more, tuned.model) is None  # one value more
+
+
+def _reordering(learner: Learner) -> float:
+    """A move of the switching landmark, between the same neighbours, after which its names sort elsewhere."""
+    sw = learner.switches[0]
+    old = _moved(learner, 0.0)
+    marks = sorted(old.space(sw.variable).landmarks)
+    k = min(range(len(marks)), key=lambda i: abs(marks[i] - sw.value))
+    for frac in np.linspace(0.05, 0.95, 19):
+        by = marks[k - 1] + frac * (marks[k + 1] - marks[k - 1]) - sw.value
+        names = relabelling(old, _moved(learner, by), learner.model)
+        if names is not None and [names[n] for n in sorted(names)] != sorted(names.values()):
+            return float(by)
+    raise AssertionError("no move between the neighbours reorders the names")
+
+
+@pytest.mark.parametrize("where", ["near", "reordered"])
+def test_relabelled_planner_answers_as_a_planner_grounded_afresh(tuned: Learner, where: str) -> None:
+    by = math.radians(0.7) if where == "near" else _reordering(tuned)
+    old, new = _moved(tuned, 0.0), _moved(tuned, by)
+    names = relabelling(old, new, tuned.model)
+    assert names is not None
+    base = make_planner(tuned.settings, old, tuned.model, TransitionTable())
+    base.set_seen(_observed(tuned, old).observed)
+    relabelled = RelabelledPlanner(base, names)
+    table = _observed(tuned, new)
+    relabelled.set_seen(table.observed)
+    fresh = make_planner(tuned.settings, new, tuned.model, table)
+    goal = new.locate([0.0, 0.0]).name
+    known, expected = relabelled.knowledge(goal), fresh.knowledge(goal)
+    assert known == expected and list(known.edges) == list(expected.edges)  # the same order too
+    starts = [new.locate([-math.pi, 0.0]).name, *sorted({s for s, _ in table.observed})[:6]]
+    some_bar = sorted(table.observed)[:2]
+    for init in starts:
+        for barred in ([], some_bar):
+            assert relabelled.plans(init, goal, 8, barred=barred) == fresh.plans(init, goal, 8, barred=barred)
+    assert any(len(relabelled.plans(init, goal, 8)) > 1 for init in starts)
+
+
+def test_set_seen_unsees_and_refuses_observed_facts(tuned: Learner) -> None:
+    space = tuned.space
+    assert space is not None
+    table = _observed(tuned, space)
+    goal = space.locate([0.0, 0.0]).name
+    planner = make_planner(tuned.settings, space, tuned.model, TransitionTable())
+    planner.set_seen(table.observed)
+    everything = planner.knowledge(goal).edges
+    pair = next(p for p, (_, hyp) in everything.items() if not hyp)
+    planner.set_seen(set(table.observed) - {pair})
+    assert pair not in planner.knowledge(goal).edges or planner.knowledge(goal).edges[pair][1]
+    planner.set_seen(table.observed)
+    assert planner.knowledge(goal).edges == everything
+    with_facts = make_planner(tuned.settings, space, tuned.model, table)
+    with pytest.raises(RuntimeError, match="cannot be unseen"):
+        with_facts.set_seen(set(table.observed) - {pair})
+
+
+def test_kept_planner_grounds_only_for_a_different_space(tuned: Learner) -> None:
+    kept = KeptPlanner(lambda space, model: make_planner(tuned.settings, space, model, TransitionTable()))
+    old = _moved(tuned, 0.0)
+    kept.plans_for(old, tuned.model, _observed(tuned, old).observed)
+    for k in (1, 2):
+        new = _moved(tuned, math.radians(0.3 * k))
+        kept.plans_for(new, tuned.model, _observed(tuned, new).observed)
+    assert (kept.grounded, kept.relabelled) == (1, 2)
+    more = old.with_landmark(tuned.switches[0].variable, tuned.switches[0].value + math.radians(3.0))
+    kept.plans_for(more, tuned.model, _observed(tuned, more).observed)
+    assert (kept.grounded, kept.relabelled) == (2, 2)
+
+
+def test_a_run_plans_the_same_without_the_relabelling(monkeypatch: pytest.MonkeyPatch) -> None:
+    def run() -> tuple[list[dict], int]:
+        learner = Learner(get_task("cartpole"), LearnerSettings(seed=4))
+        out = [asdict(learner.run_episode()) for _ in range(12)]
+        for s in out:
+            s.pop("wall_time_s")
+        return out, learner._planners.relabelled
+
+    kept, relabelled = run()
+    assert relabelled >= 3  # the tuning episodes moved the landmark
+    monkeypatch.setattr(plannercache, "relabelling", lambda old, new, model: None)
+    fresh, none = run()
+    assert none == 0 and fresh == kept
+
+
+def test_abstract_traces_equals_one_trace_at_a_time(tuned: Learner) -> None:
+    space, controls = tuned.space, list(tuned.task.domain.controls)
+    assert space is not None
+    rng = np.random.default_rng(3)
+    batch = [(t.observations, 0.02, t.controls) for t in tuned.traces[:4]]
+    batch.append((tuned.traces[0].observations[:1], 0.02, None))  # one sample: no step
+    batch.append((tuned.traces[1].observations[::3], 0.06, None))  # another step time, no controls
+    noisy = tuned.traces[2].observations + rng.normal(0.0, 0.05, tuned.traces[2].observations.shape)
+    batch.append((noisy, 0.02, tuned.traces[2].controls))
+    one = [abstract_trace(space, obs, dt, ctl, controls if ctl is not None else ()) for obs, dt, ctl in batch]
+    assert abstract_traces(space, [(o, d, c) for o, d, c in batch[:4]], controls) == one[:4]
+    for b, expected in zip(batch[4:], one[4:], strict=True):
+        assert abstract_traces(space, [b], controls if b[2] is not None else ()) == [expected]
+    assert one[4] == [] and all(one[k] for k in (0, 5, 6))
+
+
+def test_relabelled_planner_sorts_in_the_new_names(tuned: Learner) -> None:
+    """Any renaming (here the states shuffled) answers as a planner grounded on the renamed facts, order included."""
+    space = tuned.space
+    assert space is not None
+    table = _observed(tuned, space)
+    states = sorted(s.name for s in space.states())
+    shuffled = dict(zip(states, np.random.default_rng(5).permutation(states).tolist(), strict=True))
+    text = re.sub(r'"([^"]*)"', lambda m: f'"{shuffled.get(m.group(1), m.group(1))}"',
+                  situation_facts(space, tuned.model, table))
+    fresh, base = Planner(constants={"hyp_scope": "all"}), Planner(constants={"hyp_scope": "all"})  # many plans
+    fresh.add_facts(text)
+    base.add_facts(situation_facts(space, tuned.model, TransitionTable()))
+    base.set_seen(table.observed)
+    relabelled = RelabelledPlanner(base, {new: old for old, new in shuffled.items()})
+    goal = shuffled[space.locate([0.0, 0.0]).name]
+    reordered = 0
+    for init in sorted(shuffled.values())[::4]:
+        plans = relabelled.plans(init, goal, 6)
+        assert plans == fresh.plans(init, goal, 6)
+        up = [Plan(tuple(PlanStep(shuffled[s.src], shuffled[s.dst], s.action, s.assumed) for s in p.steps))
+              for p in base.plans({v: k for k, v in shuffled.items()}[init], space.locate([0.0, 0.0]).name, 6)]
+        reordered += up != plans
+    assert reordered  # the base planner's order is not the new names' order: the answers were sorted again
+    known = relabelled.knowledge(goal)
+    assert list(known.edges.items()) == list(fresh.knowledge(goal).edges.items())
