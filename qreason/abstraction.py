@@ -97,8 +97,33 @@ def abstract_traces(
 ) -> list[list[tuple[str, str, Action]]]:
     """:func:`abstract_trace` of several traces at once (their steps in one array: the same result, faster).
 
+    The traces go in chunks of about :data:`CHUNK_STEPS` steps, so that a long run's history
+    abstracted again takes bounded memory.
+
     :param traces: ``(trace, dt_s, controls)`` per trace, as :func:`abstract_trace` takes them.
     """
+    out: list[list[tuple[str, str, Action]]] = []
+    start, steps = 0, 0
+    for k, (trace, _, _) in enumerate(traces):
+        steps += max(len(trace) - 1, 0)
+        if steps >= CHUNK_STEPS or k == len(traces) - 1:
+            out += _abstract_chunk(space, traces[start : k + 1], control_vars, substeps, max_substeps)
+            start, steps = k + 1, 0
+    return out
+
+
+#: Steps abstracted in one array by :func:`abstract_traces` (about 40 MB of sub-states at most).
+CHUNK_STEPS = 20_000
+
+
+def _abstract_chunk(
+    space: StateSpace,
+    traces: Sequence[tuple[np.ndarray, float, np.ndarray | None]],
+    control_vars: Sequence[ControlVariable],
+    substeps: int,
+    max_substeps: int,
+) -> list[list[tuple[str, str, Action]]]:
+    """:func:`abstract_traces` of traces abstracted in one array."""
     parts, dts, ctrls, offsets = [], [], [], [0]
     for trace, dt_s, controls in traces:
         trace = as_trace(trace, len(space.spaces))

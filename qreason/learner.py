@@ -411,17 +411,14 @@ class Learner:
         ``transitions.lp``, but the loop gives them to the planner only as bars for the episode
         in which they happened (soft negative evidence): a permanent bar cuts the goal off.
         """
-        loop = self._plans_source().planner
-        if isinstance(loop, Planner):
-            return loop
-        assert self.space is not None  # the loop answers through a planner of a renamed space: ground one
-        observed = TransitionTable(observed={p: dict(a) for p, a in self.transitions.observed.items()})
-        return make_planner(self.settings, self.space, self.model, observed, time_limit=self.time_limit)
+        assert self.space is not None
+        return self._planners.grounded_for(self.space, self.model, self.transitions.observed)
 
     def _kept_planner(self) -> KeptPlanner:
-        """The loop's planner, grounded again only where the situation changes more than names."""
-        return KeptPlanner(lambda space, model: make_planner(self.settings, space, model, TransitionTable(),
-                                                             time_limit=self.time_limit))
+        """The loop's planner, grounded again only where the situation changes more than names (shipped rules)."""
+        return KeptPlanner(lambda space, model, observed: make_planner(self.settings, space, model, observed,
+                                                                       time_limit=self.time_limit),
+                           relabel=self.settings.rules_dir is None)
 
     def _plans_source(self) -> CachedPlans:
         assert self.space is not None

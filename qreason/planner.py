@@ -278,9 +278,9 @@ class Planner:
         if name in self._states:
             return name
         if self._normal is None:
-            self._normal = {_normal(s): s for s in self._states}
-        if _normal(name) in self._normal:
-            return self._normal[_normal(name)]
+            self._normal = {normal_name(s): s for s in self._states}
+        if normal_name(name) in self._normal:
+            return self._normal[normal_name(name)]
         some = ", ".join(sorted(self._states)[:6])
         raise InputError(f"unknown state {text!r}; the {len(self._states)} states are named like {some}, ...")
 
@@ -415,7 +415,7 @@ class Planner:
 _ALIASES = {"zero": "0", "neg": "min..0", "pos": "0..max"}
 
 
-def _normal(name: str) -> tuple[str, ...]:
+def normal_name(name: str) -> tuple[str, ...]:
     """A state name with numbers and the velocity aliases in one spelling, for lenient lookup."""
     out = []
     for part in name.split("/"):

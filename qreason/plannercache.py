@@ -12,12 +12,17 @@ points, signs and region memberships: only names change, and grounding the rules
 :func:`relabelling` finds that correspondence (``None`` when the spaces differ in anything but
 names); :class:`RelabelledPlanner` answers for the new space through the planner grounded for
 the old one, translating names at its edges and sorting its answers in the new names' canonical
-order, so that its plans, their order and the knowledge equal a planner grounded afresh (tested).
+order, so that its plans, their order and the knowledge equal a planner grounded afresh (tested;
+not a truncated answer, ``max_plans``, whose plans are the ones clingo met first).
 The observed transitions of the new space (every trace abstracted again) are set as externals
 (:meth:`~qreason.planner.Planner.set_seen`), so the loop's planners carry no ``observed/4`` facts.
 
->>> relabelling.__name__
-'relabelling'
+>>> from qreason.domain import Domain, Variable
+>>> d = Domain((Variable("x", "m", -1.0, 1.0, band=0.01), Variable("x_dot", "m/s", band=0.1)),
+...            (("x", "x_dot"),), initial={"x": 0.0}, goal={"x": 0.5})
+>>> a, b = (StateSpace.from_domain(d).with_landmark("x", m) for m in (0.2, 0.3))
+>>> relabelling(a, b, None)["0.3..0.5/neg"]
+'0.2..0.5/neg'
 """
 
 from __future__ import annotations
@@ -28,11 +33,11 @@ from collections.abc import Callable, Iterable, Mapping
 from qreason.errors import InputError
 from qreason.facts import Fact
 from qreason.model import QualitativeModel
-from qreason.planner import Planner
+from qreason.planner import Planner, normal_name
 from qreason.plans import Knowledge, Plan, PlanStep, Timing
 from qreason.records import Goal, Pair
 from qreason.statespace import StateSpace
-from qreason.transitions import TransitionTable
+from qreason.transitions import Action, TransitionTable
 
 __all__ = ["CachedPlans", "KeptPlanner", "RelabelledPlanner", "relabelling"]
 
@@ -89,6 +94,7 @@ class RelabelledPlanner:
     def __init__(self, planner: Planner, names: Mapping[str, str]) -> None:
         self.base = planner
         self._down = dict(names)
+        self._normal: dict[tuple[str, ...], str] | None = None
         self._up = {b: a for a, b in self._down.items()}
         if len(self._up) != len(self._down):
             raise ValueError("a relabelling must be one to one")
@@ -103,10 +109,21 @@ class RelabelledPlanner:
         return sorted(self._down)
 
     def _to_base(self, name: str) -> str:
+        """The base planner's name of the state ``name`` denotes (as leniently as :meth:`Planner.resolve`)."""
         found = self._down.get(name) or self._down.get("".join(name.split()).strip("[]"))
         if found is None:
-            raise InputError(f"unknown state {name!r}")
+            if self._normal is None:
+                self._normal = {normal_name(s): s for s in self._down}
+            current = self._normal.get(normal_name("".join(name.split()).strip("[]")))
+            if current is None:
+                raise InputError(f"unknown state {name!r}; the {len(self._down)} states are named like "
+                                 f"{', '.join(sorted(self._down)[:6])}, ...")
+            found = self._down[current]
         return found
+
+    def _barred(self, barred: Iterable[Pair]) -> list[Pair]:
+        """Barred pairs in the base planner's names (a pair naming no state bars nothing, as in :class:`Planner`)."""
+        return [(self._down[s], self._down[t]) for s, t in barred if s in self._down and t in self._down]
 
     def _goal(self, goal: Goal) -> Goal:
         if isinstance(goal, str):
@@ -130,7 +147,7 @@ class RelabelledPlanner:
 
     def knowledge(self, goal: Goal, barred: Iterable[Pair] = ()) -> Knowledge:
         """:meth:`~qreason.planner.Planner.knowledge` in the current names (sorted as the planner sorts)."""
-        known = self.base.knowledge(self._goal(goal), [(self._to_base(s), self._to_base(t)) for s, t in barred])
+        known = self.base.knowledge(self._goal(goal), self._barred(barred))
         up = self._pair_up
         edges = {up(p): info for p, info in known.edges.items()}
         return Knowledge({p: edges[p] for p in sorted(edges)}, tuple(sorted(map(up, known.rejected))),
@@ -138,9 +155,10 @@ class RelabelledPlanner:
 
     def plans(self, init: str, goal: Goal, depth: int, *, barred: Iterable[Pair] = (),
               max_plans: int | None = None) -> list[Plan]:
-        """:meth:`~qreason.planner.Planner.plans` in the current names, in their canonical order."""
+        """:meth:`~qreason.planner.Planner.plans` in the current names, in their canonical order (a truncated
+        answer, ``max_plans``, holds the plans clingo met first, which depends on the names: not exact)."""
         found = self.base.plans(self._to_base(init), self._goal(goal), depth,
-                                barred=[(self._to_base(s), self._to_base(t)) for s, t in barred],
+                                barred=self._barred(barred),
                                 max_plans=max_plans)
         up = self._up
         out = [Plan(tuple(PlanStep(up[s.src], up[s.dst], s.action, s.assumed) for s in p.steps)) for p in found]
@@ -155,28 +173,38 @@ class RelabelledPlanner:
 class KeptPlanner:
     """The learning loop's planner: grounded once per situation, kept while a situation changes only names.
 
-    :param build: grounds a planner for a state space and a model, its situation loaded without
-        ``observed/4`` (the observed transitions are set as externals).
+    :param build: grounds a planner for a state space, a model and the observed transitions
+        (loaded as ``observed/4`` facts).
+    :param relabel: keep a planner across spaces that differ only in names, the observed
+        transitions set as externals (its situations are loaded without ``observed/4``). Only
+        for the shipped rules, which read ``observed/4`` only for ``seen/2`` and compare names
+        only for equality; with edited rules (``False``) every situation is grounded with its
+        ``observed/4`` facts and new observations are added as externals (:meth:`Planner.update`).
     """
 
-    def __init__(self, build: Callable[[StateSpace, QualitativeModel | None], Planner]) -> None:
+    def __init__(self, build: Callable[[StateSpace, QualitativeModel | None, TransitionTable], Planner],
+                 relabel: bool = True) -> None:
         self._build = build
+        self.relabel = relabel
         self.planner: Planner | RelabelledPlanner | None = None
         self._key: tuple[StateSpace, QualitativeModel | None] | None = None
         self._cache: CachedPlans | None = None
         self._seen: frozenset[Pair] | None = None
+        self._exact: tuple[tuple, Planner] | None = None  # a planner grounded for the renamed space (explain)
         self.grounded = 0  # planners grounded, for the benchmarks
         self.relabelled = 0  # situations answered by a planner grounded before
 
-    def plans_for(self, space: StateSpace, model: QualitativeModel | None, observed: Iterable[Pair]) -> CachedPlans:
+    def plans_for(self, space: StateSpace, model: QualitativeModel | None,
+                  observed: Mapping[Pair, Mapping[Action, int]]) -> CachedPlans:
         """The planner for ``space`` and ``model`` with exactly ``observed`` seen, behind an answer cache.
 
         :param space: the state space now.
         :param model: the model now.
-        :param observed: the transitions observed in it.
+        :param observed: the transitions observed in it (pair -> action -> count).
         """
         key = (space, model)
-        if self.planner is not None and self._key is not None and key != self._key and model == self._key[1]:
+        if (self.relabel and self.planner is not None and self._key is not None and key != self._key
+                and model == self._key[1]):
             names = relabelling(self._key[0], space, model)
             if names is not None:
                 current = self.planner
@@ -185,16 +213,43 @@ class KeptPlanner:
                 self._key, self._cache, self._seen = key, CachedPlans(self.planner), None
                 self.relabelled += 1
         if self.planner is None or key != self._key:
-            self.planner = self._build(space, model)
-            self._key, self._cache, self._seen = key, CachedPlans(self.planner), None
+            table = TransitionTable() if self.relabel else _table(observed)
+            self.planner = self._build(space, model, table)
+            self._key, self._cache = key, CachedPlans(self.planner)
+            self._seen = None if self.relabel else frozenset(observed)
             self.grounded += 1
         seen = frozenset(observed)
         assert self._cache is not None
         if seen != self._seen:
-            self.planner.set_seen(seen)
+            if self.relabel:
+                self.planner.set_seen(seen)
+            else:  # observations are never unseen in one space: the new ones become externals
+                self.planner.update(_table(observed))
             self._cache.clear()
             self._seen = seen
         return self._cache
+
+    def grounded_for(self, space: StateSpace, model: QualitativeModel | None,
+                     observed: Mapping[Pair, Mapping[Action, int]]) -> Planner:
+        """A :class:`~qreason.planner.Planner` of the situation (the loop's own, unless it answers
+        through a relabelling: then one grounded for it, with its ``observed/4``, kept while it stands).
+
+        :param space: the state space now.
+        :param model: the model now.
+        :param observed: the transitions observed in it.
+        """
+        loop = self.plans_for(space, model, observed).planner
+        if isinstance(loop, Planner):
+            return loop
+        key = (space, model, frozenset(observed))
+        if self._exact is None or self._exact[0] != key:
+            self._exact = (key, self._build(space, model, _table(observed)))
+        return self._exact[1]
+
+
+def _table(observed: Mapping[Pair, Mapping[Action, int]]) -> TransitionTable:
+    """A transition table of the observed counts (a copy)."""
+    return TransitionTable(observed={p: dict(a) for p, a in observed.items()})
 
 
 class CachedPlans:

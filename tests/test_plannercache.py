@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import json
 import math
 import re
+import shutil
 from dataclasses import asdict
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,6 +16,7 @@ import qreason.plannercache as plannercache
 from qreason.abstraction import abstract_trace, abstract_traces
 from qreason.assembly import make_planner
 from qreason.domains import get_task
+from qreason.errors import InputError
 from qreason.learner import Learner, LearnerSettings
 from qreason.planner import Planner
 from qreason.plannercache import KeptPlanner, RelabelledPlanner, relabelling
@@ -129,15 +133,23 @@ def test_set_seen_unsees_and_refuses_observed_facts(tuned: Learner) -> None:
 
 
 def test_kept_planner_grounds_only_for_a_different_space(tuned: Learner) -> None:
-    kept = KeptPlanner(lambda space, model: make_planner(tuned.settings, space, model, TransitionTable()))
+    kept = KeptPlanner(lambda space, model, observed: make_planner(tuned.settings, space, model, observed))
     old = _moved(tuned, 0.0)
     kept.plans_for(old, tuned.model, _observed(tuned, old).observed)
-    for k in (1, 2):
+    goal = old.locate([0.0, 0.0]).name
+    for k in (1, 2):  # moved twice: a relabelled planner relabelled again
         new = _moved(tuned, math.radians(0.3 * k))
-        kept.plans_for(new, tuned.model, _observed(tuned, new).observed)
+        table = _observed(tuned, new)
+        plans = kept.plans_for(new, tuned.model, table.observed)
+        fresh = make_planner(tuned.settings, new, tuned.model, table)
+        assert isinstance(plans.planner, RelabelledPlanner)
+        assert plans.planner.knowledge(goal) == fresh.knowledge(goal)
+        init = new.locate([-math.pi, 0.0]).name
+        assert plans.plans(init, goal, 10) == fresh.plans(init, goal, 10)
+        assert kept.grounded_for(new, tuned.model, table.observed).knowledge(goal) == fresh.knowledge(goal)
     assert (kept.grounded, kept.relabelled) == (1, 2)
     more = old.with_landmark(tuned.switches[0].variable, tuned.switches[0].value + math.radians(3.0))
-    kept.plans_for(more, tuned.model, _observed(tuned, more).observed)
+    assert isinstance(kept.plans_for(more, tuned.model, _observed(tuned, more).observed).planner, Planner)
     assert (kept.grounded, kept.relabelled) == (2, 2)
 
 
@@ -197,3 +209,103 @@ def test_relabelled_planner_sorts_in_the_new_names(tuned: Learner) -> None:
     assert reordered  # the base planner's order is not the new names' order: the answers were sorted again
     known = relabelled.knowledge(goal)
     assert list(known.edges.items()) == list(fresh.knowledge(goal).edges.items())
+
+
+def test_abstract_traces_in_chunks_equals_one_array(tuned: Learner, monkeypatch: pytest.MonkeyPatch) -> None:
+    import qreason.abstraction as abstraction
+
+    space, controls = tuned.space, list(tuned.task.domain.controls)
+    assert space is not None
+    batch = [(t.observations, 0.02, t.controls) for t in tuned.traces]
+    whole = abstract_traces(space, batch, controls)
+    chunks = []
+    real = abstraction._abstract_chunk
+    monkeypatch.setattr(abstraction, "CHUNK_STEPS", 450)  # a chunk ends after the second trace of 299 steps
+    monkeypatch.setattr(abstraction, "_abstract_chunk", lambda *a: chunks.append(len(a[1])) or real(*a))
+    assert abstract_traces(space, batch, controls) == whole
+    assert sum(chunks) == len(batch) and len(chunks) == -(-len(batch) // 2)
+
+
+def _synthetic() -> list[tuple[StateSpace, list[tuple[np.ndarray, float, np.ndarray | None]]]]:
+    """Seeded random traces over two spaces (the inputs of ``tests/golden/abstraction.json``)."""
+    from qreason.domain import Domain, Variable
+
+    cart = get_task("cartpole").domain
+    s1 = (StateSpace.from_domain(cart).with_circular(["theta"]).with_landmark("theta", math.radians(-93.2))
+          .with_landmark("theta", math.radians(146.0)))
+    d = Domain((Variable("x", "m", -1.0, 1.0, band=0.01), Variable("x_dot", "m/s", band=0.1)),
+               (("x", "x_dot"),), initial={"x": 0.0}, goal={"x": 0.5})
+    s2 = StateSpace.from_domain(d).with_landmark("x", -0.4)
+    rng = np.random.default_rng(2024)
+    out = []
+    for space, scale, span in ((s1, (0.15, 0.6), math.pi), (s2, (0.05, 0.4), 1.0)):
+        traces = []
+        for k in range(6):
+            n = int(rng.integers(1, 120)) if k else 1
+            x = np.cumsum(rng.normal(0, scale[0], n)) + rng.uniform(-span, span)
+            x = (x + span) % (2 * span) - span if space is s1 else np.clip(x, -1.0, 1.0)
+            if space is s2 and n > 5:
+                x[n // 2] = -x[n // 2 - 1]  # a jump across the range: the trace breaks there
+            v = rng.normal(0, scale[1], n)
+            ctl = rng.uniform(-100, 100, (n, 1)) if k % 2 else None
+            traces.append((np.stack([x, v], axis=1), float(rng.choice([0.02, 0.05])), ctl))
+        out.append((space, traces))
+    return out
+
+
+def test_abstraction_matches_the_golden_transitions() -> None:
+    """The batched abstraction makes the transitions the one-trace abstraction made (golden, all at once too)."""
+    golden = json.loads((Path(__file__).parent / "golden" / "abstraction.json").read_text())
+    controls = list(get_task("cartpole").domain.controls)
+    for (space, traces), expected in zip(_synthetic(), golden, strict=True):
+        for (obs, dt, ctl), want in zip(traces, expected, strict=True):
+            got = abstract_trace(space, obs, dt, ctl, controls if ctl is not None else ())
+            assert [[a, b, str(act)] for a, b, act in got] == want
+        with_controls = [(o, d, c) for o, d, c in traces if c is not None]
+        batch = abstract_traces(space, with_controls, controls)
+        assert [[[a, b, str(act)] for a, b, act in t] for t in batch] == [
+            w for (_, _, c), w in zip(traces, expected, strict=True) if c is not None]
+    assert sum(len(t) for g in golden for t in g) > 500
+
+
+def test_edited_rules_plan_with_their_observed_facts(tmp_path: Path) -> None:
+    """With edited rules the loop's planner is loaded with observed/4 (the rules may read counts): no relabelling."""
+    from qreason.rules import rule_files
+
+    rules = tmp_path / "rules"
+    rules.mkdir()
+    for f in rule_files(None):
+        shutil.copy(f, rules / f.name)
+    evidence = rules / "evidence.lp"
+    text = evidence.read_text()
+    assert "seen(S,T) :- observed(S,T,_,N), N > 0." in text
+    evidence.write_text(text.replace("observed(S,T,_,N), N > 0.", "observed(S,T,_,N), N > 3."))
+    learner = Learner(get_task("cartpole"), LearnerSettings(seed=0, rules_dir=str(rules)))
+    for _ in range(10):
+        learner.run_episode()
+    assert learner._planners.relabelled == 0 and not learner._planners.relabel
+    space = learner.space
+    assert space is not None
+    goal = space.locate([0.0, 0.0]).name
+    loop = learner._plans_source().planner
+    fresh = make_planner(learner.settings, space, learner.model,
+                         TransitionTable(observed={p: dict(a) for p, a in learner.transitions.observed.items()}))
+    assert loop.knowledge(goal) == fresh.knowledge(goal)
+    rare = [p for p, a in learner.transitions.observed.items() if sum(a.values()) <= 3]
+    assert rare and not set(rare) & set(fresh.knowledge(goal).edges)  # the edit is in force
+
+
+def test_relabelled_planner_reads_names_leniently(tuned: Learner) -> None:
+    old, new = _moved(tuned, 0.0), _moved(tuned, math.radians(0.7))
+    names = relabelling(old, new, tuned.model)
+    assert names is not None
+    base = make_planner(tuned.settings, old, tuned.model, TransitionTable())
+    relabelled = RelabelledPlanner(base, names)
+    table = _observed(tuned, new)
+    relabelled.set_seen(table.observed)
+    init, goal = new.locate([-math.pi, 0.0]).name, new.locate([0.0, 0.0]).name
+    lenient = "[" + init.replace("zero", "0").replace("-180", "-180.00") + "]"
+    assert relabelled.plans(lenient, goal, 8) == relabelled.plans(init, goal, 8)
+    assert relabelled.plans(init, goal, 8, barred=[("nowhere", "nothing")]) == relabelled.plans(init, goal, 8)
+    with pytest.raises(InputError, match="unknown state"):
+        relabelled.plans("nowhere/zero", goal, 8)
