@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import logging
 import time
+import weakref
 from dataclasses import asdict, replace
 from typing import Any
 
@@ -416,9 +417,14 @@ class Learner:
 
     def _kept_planner(self) -> KeptPlanner:
         """The loop's planner, grounded again only where the situation changes more than names (shipped rules)."""
-        return KeptPlanner(lambda space, model, observed: make_planner(self.settings, space, model, observed,
-                                                                       time_limit=self.time_limit),
-                           relabel=self.settings.rules_dir is None)
+        me = weakref.ref(self)  # no reference cycle: a finished learner's clingo controls go at once
+
+        def build(space: StateSpace, model: QualitativeModel | None, observed: TransitionTable) -> Planner:
+            learner = me()
+            assert learner is not None
+            return make_planner(learner.settings, space, model, observed, time_limit=learner.time_limit)
+
+        return KeptPlanner(build, relabel=self.settings.rules_dir is None)
 
     def _plans_source(self) -> CachedPlans:
         assert self.space is not None

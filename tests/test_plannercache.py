@@ -309,3 +309,22 @@ def test_relabelled_planner_reads_names_leniently(tuned: Learner) -> None:
     assert relabelled.plans(init, goal, 8, barred=[("nowhere", "nothing")]) == relabelled.plans(init, goal, 8)
     with pytest.raises(InputError, match="unknown state"):
         relabelled.plans("nowhere/zero", goal, 8)
+
+
+def test_a_finished_learner_is_freed_without_the_cycle_collector() -> None:
+    """The kept planner holds no reference back to its learner: a run's clingo controls go with it."""
+    import gc
+    import weakref
+
+    learner = Learner(get_task("cartpole"), LearnerSettings(seed=1))
+    for _ in range(5):
+        learner.run_episode()
+    ref = weakref.ref(learner)
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        del learner
+        assert ref() is None
+    finally:
+        if enabled:
+            gc.enable()
