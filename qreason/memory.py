@@ -24,7 +24,7 @@ from qreason.defaults import SWITCH_TOLERANCE
 from qreason.domain import Domain
 from qreason.records import EpisodeTrace, Pair, PlanRecord
 from qreason.statespace import StateSpace
-from qreason.switching import SwitchingLandmark, straight_into_goal, trial_passed, turned_short
+from qreason.switching import SwitchingLandmark, straight_into_goal, through_switch, trial_passed, turned_short
 
 __all__ = ["PlanMemory"]
 
@@ -77,7 +77,10 @@ class PlanMemory:
         known = self._preferred_key
         if known is None or known[0] is not self.remembered or known[1] != space:
             path = executed_path(space, domain, self.remembered)
-            self.preferred = straight_into_goal(path[0], edges_into(path[0][-1])) if path is not None else None
+            states = path[0] if path is not None else None
+            if states is not None and self.switches and self.switches[0].in_band:  # the swing turns past
+                states = through_switch(space, self.switches[0], states)  # its switching point, short of the aimed
+            self.preferred = straight_into_goal(states, edges_into(states[-1])) if states is not None else None
             self._preferred_key = (self.remembered, space)
         return self.preferred
 

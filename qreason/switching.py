@@ -1,8 +1,9 @@
 """Discovered switching landmarks, tuned by bisection on a qualitative outcome (no reward used).
 
 When a planned transition fails because the motion *turned short* of the landmark it aimed at
-(the position stayed in its interval and the velocity went to zero, e.g. the pole stops at
--94.4 deg on its way to -90 deg), the interval is split by a new landmark
+(the position stayed in its interval, or in the landmark's band short of it, and the velocity
+went to zero, e.g. the pole stops at -94.4 deg on its way to -90 deg), the interval is split by a
+new landmark
 
     x_s = turn + u (far_end - turn),   0 <= u <= 1,
 
@@ -16,17 +17,19 @@ step?* — a qualitative outcome, bracketed by a known-good and a known-bad valu
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 from qreason.defaults import SWITCH_TOLERANCE
 from qreason.domain import Domain
 from qreason.errors import InputError
-from qreason.quantity import show_value
+from qreason.quantity import QValue, show_value
 from qreason.records import EpisodeTrace, PlanRecord
-from qreason.statespace import StateSpace
+from qreason.statespace import QualitativeState, StateSpace
 
-__all__ = ["SwitchingLandmark", "Bisection", "turned_short", "caught_at_goal", "trial_passed", "straight_into_goal"]
+__all__ = ["SwitchingLandmark", "Bisection", "turned_short", "caught_at_goal", "trial_passed", "straight_into_goal",
+           "through_switch"]
 
 
 @dataclass
@@ -130,6 +133,9 @@ class SwitchingLandmark:
     :param failed: the transition that failed, in the state names of the time.
     :param tuner: the bisection on ``u``.
     :param transferred: carried over from another run (``--init-from``), not discovered here.
+    :param in_band: discovered where a swing stopped inside the aimed landmark's band, short of it
+        (the remembered plan's swing is then put between the switching point and that landmark,
+        :func:`through_switch`).
     """
 
     variable: str
@@ -139,6 +145,7 @@ class SwitchingLandmark:
     failed: tuple[str, str]
     tuner: Bisection = field(default_factory=Bisection)
     transferred: bool = False
+    in_band: bool = False
 
     def at(self, u: float) -> float:
         """The landmark's value for the execution parameter ``u``."""
@@ -169,11 +176,13 @@ def turned_short(space: StateSpace, domain: Domain, record: PlanRecord, toleranc
                  margin: float = 0.0) -> SwitchingLandmark | None:
     """A switching landmark if ``record`` failed because the motion turned short of its landmark.
 
-    Only ``interval -> landmark`` ending at ``interval/zero`` counts: the swing stopped inside the
-    interval, and the plan that then worked turns there. (A swing that turns within a landmark's
-    band leaves a plan that asks to reach the landmark; a switching point below it would not
-    change what the executor does, so nothing is split.) ``None`` too when the interval left
-    between the turn and its far end is too narrow to hold a landmark clear of both bands.
+    ``interval -> landmark`` ending at ``interval/zero`` counts: the swing stopped inside the
+    interval, and the plan that then worked turns there. So does ``landmark -> next interval``
+    ending at ``landmark/zero`` with the turn on the interval's side of the landmark, for a swing
+    that started at rest at the interval's far end: it stopped inside the landmark's band, short
+    of it (its switching points are kept two bands clear of the landmark, and the remembered plan
+    turns between them, :func:`through_switch`). ``None`` too when the interval left between the
+    turn and its far end is too narrow to hold a landmark clear of both bands.
 
     :param space: the state space the record's states are named in.
     :param domain: the domain (its derivative chains and bands).
@@ -195,17 +204,61 @@ def turned_short(space: StateSpace, domain: Domain, record: PlanRecord, toleranc
         if into.values[j].sign != "zero":
             continue
         interval, aimed = src.values[i], dst.values[i]
-        if interval.is_point or not aimed.is_point or into.values[i] != interval:
+        in_band = False
+        if src.values[i].is_point and not dst.values[i].is_point and into.values[i] == src.values[i]:
+            # left the landmark's band the far way? no: stopped inside it, short of the landmark
+            qs = space.spaces[i]
+            others = [v for v in qs.neighbours(src.values[i]) if v != dst.values[i]]
+            if len(others) != 1:
+                continue
+            interval, aimed, in_band = others[0], src.values[i], True
+        if interval.is_point or not aimed.is_point or (into.values[i] != interval and not in_band):
             continue
-        turn = record.failed_values[i]
-        far_end = interval.lo if abs(aimed.lo - interval.hi) < abs(aimed.lo - interval.lo) else interval.hi
-        span = abs(far_end - turn)
+        qs = space.spaces[i]
+        period = qs.high - qs.low if qs.circular else math.inf
+
+        def wrap(d: float, period: float = period) -> float:  # a difference the short way round
+            return (d + period / 2) % period - period / 2 if abs(d) > period / 2 else d
+
+        # the interval's end away from the landmark aimed at (a circular range's ends are one landmark)
+        far_end = interval.lo if abs(wrap(aimed.lo - interval.hi)) < abs(wrap(aimed.lo - interval.lo)) else interval.hi
+        turn = far_end + wrap(record.failed_values[i] - far_end)  # on the interval's side of the wrap
         band = domain.variable(chain_pos).band
+        if in_band and not (wrap(turn - aimed.lo) * wrap(far_end - aimed.lo) > 0
+                            and _swing_from_rest(space, record, i, j, interval, far_end)):
+            continue  # turned past the landmark, or a swing that did not start at rest at the far end
+        span = abs(far_end - turn)
         if span <= 4 * band:
             return None
-        tuner = Bisection(tolerance=tolerance, margin=margin, bad=1.0 - 2.0 * band / span)  # clear of the far band
-        return SwitchingLandmark(chain_pos, turn, far_end, aimed.lo, record.failed, tuner)
+        low = max((2.0 * band - abs(wrap(aimed.lo - turn))) / span, 0.0) if in_band else 0.0  # clear of its band
+        tuner = Bisection(tolerance=tolerance, margin=margin, good=low, low=low, origin=low,
+                          bad=1.0 - 2.0 * band / span)  # clear of the far band
+        return SwitchingLandmark(chain_pos, turn, far_end, aimed.lo, record.failed, tuner, in_band=in_band)
     return None
+
+
+def _swing_from_rest(space: StateSpace, record: PlanRecord, i: int, j: int, interval: QValue, far_end: float) -> bool:
+    """Whether the plan's swing into its failed step started at rest at the interval's far end.
+
+    A swing that stopped inside a landmark's band is split only when the interval before the
+    landmark held the whole swing (it started there at rest): pushed from rest, it is the push
+    that a switching point can cut short for a better swing back. A swing that entered the
+    interval with momentum from further away is not split there.
+    """
+    states = [space.parse_state(n) for n in record.plan.get("states", [])]
+    k = record.reached if record.reached is not None else -1
+    if not 0 < k < len(states):
+        return False
+    qs = space.spaces[i]
+    period = qs.high - qs.low if qs.circular else math.inf  # a circular range's ends are one landmark
+    for state in reversed(states[:k]):
+        x, v = state.values[i], state.values[j]
+        at_far = x.is_point and min(abs(x.lo - far_end), abs(abs(x.lo - far_end) - period)) < 1e-9
+        if not (x == interval or at_far):
+            return False
+        if at_far and v.sign == "zero":
+            return True
+    return False
 
 
 def caught_at_goal(space: StateSpace, record: PlanRecord) -> bool:
@@ -259,3 +312,68 @@ def straight_into_goal(states: list[str], edges: Mapping[tuple[str, str], object
         if (state, goal) in edges:
             return [*states[: k + 1], goal]
     return states
+
+
+def through_switch(space: StateSpace, switch: SwitchingLandmark, states: list[str]) -> list[str]:
+    """``states`` with the swing that ``switch`` splits turning past it, not at it or before it.
+
+    A switching landmark means "push until here, then brake": the motion passes it and turns in
+    the interval beyond (on the side of its ``turn``). The remembered plan is the way an earlier
+    episode went, re-expressed over the current space; when the landmark has moved since (the
+    bisection tries another switching point), that episode's turn can fall within the landmark's
+    band or short of it, and the plan then asks the motion to stop *at* the switching point (or
+    before): the executor counts the swing that passes it as a failed step, and the bisection a
+    failure, whatever the switching point. The first such turn is put in the interval beyond
+    (``x_s/neg x_s/zero x_s/pos`` becomes ``x_s/neg beyond/neg beyond/zero beyond/pos x_s/pos``;
+    a turn short of it passes through ``x_s`` both ways); ``states`` is returned as it is when
+    the swing already turns beyond, when no state names the landmark, or when the rewrite would
+    visit a state twice.
+
+    :param space: the current state space (``switch`` is one of its landmarks).
+    :param switch: the switching landmark.
+    :param states: a plan's states, first to last.
+    """
+    names = list(space.names)
+    velocity = space.derivative_of(switch.variable)
+    if switch.variable not in names or velocity not in names or len(states) < 3:
+        return states
+    i, j = names.index(switch.variable), names.index(velocity)
+    qs = space.spaces[i]
+    values, k = qs.values(), qs.locate_at(switch.value)
+    side = -1 if switch.turn < switch.value else 1  # the way to the interval beyond
+    if not values[k].is_point or not (qs.circular or 0 <= k + side < len(values) and 0 <= k - side < len(values)):
+        return states
+    point, beyond, before = values[k], values[(k + side) % len(values)], values[(k - side) % len(values)]
+    aimed = values[(k + 2 * side) % len(values)]
+    if not aimed.is_point or abs(aimed.lo - switch.aimed) > qs.band:
+        aimed = beyond  # the interval beyond reaches past the landmark aimed at: no turn there to move
+    toward = "neg" if side < 0 else "pos"
+    parsed = [space.parse_state(s) for s in states]
+    for a in range(1, len(parsed) - 1):
+        here = parsed[a].values
+        if here[i] not in (point, before, aimed) or here[j].sign != "zero" or parsed[a - 1].values[j].sign != toward:
+            continue
+        r0, r1 = a, a
+        while r0 > 0 and parsed[r0 - 1].values[i] == here[i]:
+            r0 -= 1
+        while r1 < len(parsed) - 1 and parsed[r1 + 1].values[i] == here[i]:
+            r1 += 1
+        if r1 == len(parsed) - 1:
+            return states  # the plan ends in the turn: nothing to come back through
+        first, last = parsed[r0], parsed[r1]
+        turn = [_with(s, i, beyond) for s in parsed[r0 : r1 + 1]]
+        if here[i] == aimed:  # turned within the band of the landmark aimed at: short of it, in the interval
+            middle = turn
+        elif here[i] == point:  # passing the switching point both ways
+            middle = [first, *turn, last]
+        else:
+            middle = [first, _with(first, i, point), *turn, _with(last, i, point), last]
+        joined = [*parsed[:r0], *middle, *parsed[r1 + 1:]]
+        out = [s.name for n, s in enumerate(joined) if n == 0 or s != joined[n - 1]]
+        return out if len(set(out)) == len(out) else states
+    return states
+
+
+def _with(state: QualitativeState, i: int, value: QValue) -> QualitativeState:
+    """``state`` with its ``i``-th value replaced."""
+    return QualitativeState((*state.values[:i], value, *state.values[i + 1:]))

@@ -73,7 +73,7 @@ def discovered() -> Learner:
 def test_split_happens_when_a_step_turns_short(discovered):
     assert len(discovered.switches) == 1
     sw = discovered.switches[0]
-    assert sw.variable == "theta"
+    assert sw.variable == "theta" and not sw.in_band  # turned inside the interval: the plan is kept as it went
     first = discovered.summaries[3].plans[0]
     assert tuple(first["failed"]) == sw.failed
     assert sw.turn == pytest.approx(first["failed_values"][0])
@@ -201,3 +201,123 @@ def test_the_tuner_never_leaves_its_bounds():
         assert 0.0 <= mirrored.value <= 1.0 and 0.0 <= mirrored.good <= 1.0
     reopened = tuner.reopen(margin=0.3)
     assert reopened.value == 0.0  # the re-check of the tuned value stays inside too
+
+
+def _swing_space(switch_deg: float | None):
+    """The cart-pole's space (theta circular) with the model's boundaries and a switching landmark."""
+    from qreason.statespace import StateSpace
+
+    space = StateSpace.from_domain(get_task("cartpole").domain).with_circular(["theta"])
+    for deg in (-90.0, 90.0) if switch_deg is None else (-90.0, 90.0, switch_deg):
+        space = space.with_landmark("theta", math.radians(deg))
+    return space
+
+
+def _switch(turn_deg: float, switch_deg: float, far_deg: float) -> SwitchingLandmark:
+    turn, far = math.radians(turn_deg), math.radians(far_deg)
+    u = (math.radians(switch_deg) - turn) / (far - turn)
+    return SwitchingLandmark("theta", turn, far, math.radians(90.0 if turn_deg > 0 else -90.0), ("a", "b"),
+                             Bisection(good=u, bad=u + 0.001))
+
+
+@pytest.mark.parametrize("sign", [1, -1])
+def test_the_remembered_swing_turns_between_its_switching_point_and_the_landmark_aimed_at(sign):
+    from qreason.switching import through_switch
+
+    space = _swing_space(sign * 146.0)
+    sw = _switch(sign * 91.2, sign * 146.0, sign * 180.0)
+    assert math.isclose(sw.value, math.radians(sign * 146.0))
+
+    def at(deg: float, v: float) -> str:
+        return space.locate([math.radians(sign * deg), sign * v]).name
+
+    toward, back = -1.0, 1.0  # the swing away from hanging (towards 146, then 120) and back
+    start, end = [at(180, 0.0), at(180, toward), at(160, toward)], [at(180, back), at(-170, back), at(-90, back)]
+    right = start + [at(146, toward), at(120, toward), at(120, 0.0), at(120, back), at(146, back), at(160, back)] + end
+    at_point = start + [at(146, toward), at(146, 0.0), at(146, back), at(160, back)] + end
+    assert through_switch(space, sw, at_point) == right  # turned at the switching point: past it
+    short = start + [at(160, 0.0), at(160, back)] + end  # turned before the switching point
+    assert through_switch(space, sw, short) == right
+    in_band = start + [at(146, toward), at(120, toward), at(90, toward), at(90, 0.0), at(90, back),
+                       at(120, back), at(146, back), at(160, back)] + end  # stopped in the aimed landmark's band
+    assert through_switch(space, sw, in_band) == right
+    assert through_switch(space, sw, right) == right  # already between: as it was
+    ends_turning = start + [at(160, 0.0), at(160, back)]
+    assert through_switch(space, sw, ends_turning) == ends_turning  # ends in the turn: nothing to come back through
+    coming_back = [at(146, back), at(146, 0.0), at(146, toward), at(160, toward), at(180, toward)] + end[1:]
+    assert through_switch(space, sw, coming_back) == coming_back  # a stop reached moving back is not the swing
+    looped = at_point + [at(120, 0.0)]
+    assert through_switch(space, sw, looped) == looped  # the rewrite would visit a state twice
+
+
+@pytest.mark.parametrize("sign", [1, -1])  # -1: the interval 90..180 deg, its far end the range's end across the wrap
+def test_a_swing_stopping_in_the_band_short_of_its_landmark_splits_the_interval_before_it(sign):
+    from qreason.switching import turned_short
+
+    space, domain = _swing_space(None), get_task("cartpole").domain
+    band = domain.variable("theta").band
+
+    def at(deg: float, v: float) -> str:
+        return space.locate([math.radians(sign * deg), sign * v]).name
+
+    def record(turn_deg: float, start: list[str] | None = None) -> PlanRecord:
+        """A swing from rest at the bottom that left -90 deg moving up, then stopped inside its band."""
+        states = (start or [at(-180, 0.0), at(-180, 1.0)]) + [at(-120, 1.0), at(-90, 1.0), at(-60, 1.0), at(0, 0.0)]
+        return PlanRecord(0, {"states": states}, "failed", (at(-90, 1.0), at(-60, 1.0)), failed_into=at(-90, 0.0),
+                          failed_values=[math.radians(sign * turn_deg), 0.0], reached=len(states) - 3)
+
+    sw = turned_short(space, domain, record(-91.2))
+    assert sw is not None and sw.variable == "theta" and sw.in_band
+    assert (sw.turn, sw.aimed, sw.far_end) == pytest.approx(
+        (math.radians(-91.2 * sign), math.radians(-90.0 * sign), -math.pi * sign))
+    for u in (sw.tuner.low, sw.tuner.value, sw.tuner.good):  # every switching point clear of the aimed band
+        assert sw.tuner.low <= u and abs(sw.at(u) - sw.aimed) >= 2 * band - 1e-12
+    assert abs(sw.at(sw.tuner.low) - sw.aimed) == pytest.approx(2 * band)  # and no further than it must be
+    reopened = sw.tuner.reopen()  # a transferred landmark whose value fails on the new plant
+    reopened.record(reopened.value, passed=False)
+    assert reopened.good >= sw.tuner.low and reopened.value >= sw.tuner.low
+    assert turned_short(space, domain, record(-88.8)) is None  # stopped past the landmark, not short of it
+    momentum = [at(150, 0.0), at(150, 1.0), at(180, 1.0)]  # the swing came over the bottom from the other side
+    assert turned_short(space, domain, record(-91.2, momentum)) is None
+    far = PlanRecord(0, {}, "failed", (at(-90, 1.0), at(-60, 1.0)), failed_into=at(-60, 0.0),
+                     failed_values=[math.radians(-60.0 * sign), 0.0])
+    assert turned_short(space, domain, far) is None  # reached the next interval: nothing turned short
+
+
+def test_a_swing_stopping_in_the_band_of_the_bottom_landmark_across_the_wrap():
+    """The aimed landmark is the range's end (-180 = 180 deg): distances go the short way round."""
+    from qreason.switching import turned_short
+
+    space, domain = _swing_space(None), get_task("cartpole").domain
+
+    def at(deg: float, v: float) -> str:
+        return space.locate([math.radians(deg), v]).name
+
+    def record(turn_deg: float) -> PlanRecord:  # from rest at -90 deg down towards -180, stopped in its band
+        states = [at(-90, 0.0), at(-90, -1.0), at(-120, -1.0), at(-180, -1.0), at(170, -1.0), at(0, 0.0)]
+        return PlanRecord(0, {"states": states}, "failed", (at(-180, -1.0), at(170, -1.0)),
+                          failed_into=at(-180, 0.0), failed_values=[math.radians(turn_deg), 0.0], reached=3)
+
+    sw = turned_short(space, domain, record(-179.5))
+    assert sw is not None
+    assert (sw.turn, sw.far_end) == pytest.approx((math.radians(-179.5), math.radians(-90.0)))
+    assert abs(abs(sw.aimed) - math.pi) < 1e-12
+    assert all(-math.pi < sw.at(u) < math.radians(-90.0) for u in (sw.tuner.low, sw.tuner.value, sw.tuner.bad))
+    assert turned_short(space, domain, record(179.5)) is None  # past the bottom: not short of it
+
+
+def test_the_bottom_landmark_approached_from_the_other_side_of_the_wrap():
+    from qreason.switching import turned_short
+
+    space, domain = _swing_space(None), get_task("cartpole").domain
+
+    def at(deg: float, v: float) -> str:
+        return space.locate([math.radians(deg), v]).name
+
+    states = [at(90, 0.0), at(90, 1.0), at(120, 1.0), at(180, 1.0), at(-170, 1.0), at(0, 0.0)]
+    record = PlanRecord(0, {"states": states}, "failed", (at(180, 1.0), at(-170, 1.0)), failed_into=at(180, 0.0),
+                        failed_values=[math.radians(179.5), 0.0], reached=3)
+    sw = turned_short(space, domain, record)
+    assert sw is not None
+    assert (sw.turn, sw.far_end) == pytest.approx((math.radians(179.5), math.radians(90.0)))
+    assert all(math.radians(90.0) < sw.at(u) < math.pi for u in (sw.tuner.low, sw.tuner.value, sw.tuner.bad))
