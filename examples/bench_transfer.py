@@ -1,6 +1,7 @@
 """Benchmark of transfer: a run on the paper's cart-pole seeds runs on changed plants.
 
-Run: ``python examples/bench_transfer.py --seeds 20 --jobs 2`` (``--quick`` for CI).
+Run: ``python examples/bench_transfer.py --seeds 20 --jobs 2`` (``--quick`` for CI; ``--experiments
+informed`` for source and scratch runs with one informed experimentation episode).
 
 For every seed: a source run on the paper's plant (``--source-episodes``, default 60), then on each
 changed plant a transferred run (``qreason train --init-from``: the source's model, state space,
@@ -46,15 +47,18 @@ def _run(learner, episodes: int) -> dict:
             "first": next((i + 1 for i, b in enumerate(balanced) if b), None)}
 
 
-def one_seed(seed: int, source_episodes: int, transfer_episodes: int, scratch_episodes: int) -> dict:
-    """The source run, then per plant the transferred and the scratch run, of one seed."""
+def one_seed(seed: int, source_episodes: int, transfer_episodes: int, scratch_episodes: int,
+             experiments: str = "random") -> dict:
+    """The source run, then per plant the transferred and the scratch run, of one seed (the source and
+    the scratch runs with ``experiments``: ``random``, the paper's three episodes, or ``informed``, one)."""
     from qreason.checkpoint import through_file
     from qreason.domains import get_task
     from qreason.learner import Learner, LearnerSettings
     from qreason.model import model_changes
     from qreason.transfer import transfer_learner, transfer_report
 
-    source = Learner(get_task("cartpole"), LearnerSettings(seed=seed))
+    own = {"experiments": experiments, "experimentation": 1} if experiments == "informed" else {}
+    source = Learner(get_task("cartpole"), LearnerSettings(seed=seed, **own))
     _run(source, source_episodes)
     state = source.state()
     out = {"seed": seed, "plants": {}}
@@ -73,7 +77,7 @@ def one_seed(seed: int, source_episodes: int, transfer_episodes: int, scratch_ep
                 "landmarks_deg": [(math.degrees(m["source_value"]), math.degrees(m["value"]))
                                   for m in report["landmarks"]],
             }
-        fresh = Learner(task, LearnerSettings(seed=seed))
+        fresh = Learner(task, LearnerSettings(seed=seed, **own))
         scratch = _run(fresh, scratch_episodes)
         out["plants"][name]["scratch"] = {**scratch,
                                           "model_unchanged": not model_changes(source.model, fresh.model, tol)}
@@ -128,10 +132,13 @@ def main() -> None:
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--json", default=None, help="also write the per-seed results here")
     parser.add_argument("--quick", action="store_true", help="2 seeds, short runs (a smoke test for CI)")
+    parser.add_argument("--experiments", choices=("random", "informed"), default="random",
+                        help="the source and scratch runs' experiments (informed: one episode, issue 18)")
     args = parser.parse_args()
     if args.quick:
         args.seeds, args.source_episodes, args.transfer_episodes, args.scratch_episodes = 2, 8, 2, 5
-    jobs = [(s, args.source_episodes, args.transfer_episodes, args.scratch_episodes) for s in range(args.seeds)]
+    jobs = [(s, args.source_episodes, args.transfer_episodes, args.scratch_episodes, args.experiments)
+            for s in range(args.seeds)]
     with ProcessPoolExecutor(args.jobs) as pool:
         results = list(pool.map(one_seed, *zip(*jobs, strict=True)))
     if args.json:
