@@ -176,9 +176,7 @@ def _abstract_chunk(
     rows, cols = np.nonzero(change)
     src, dst = [first[rows, cols]], [first[rows, cols + 1]]
     steps = [rows]
-    for i, seq in finer.items():
-        if broken[i]:
-            continue
+    for i, seq in finer.items():  # never a broken step: those are not refined
         c = np.flatnonzero((seq[1:] != seq[:-1]).any(axis=1))
         src.append(seq[c])
         dst.append(seq[c + 1])

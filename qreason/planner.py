@@ -143,7 +143,7 @@ class Planner:
         """Make exactly ``pairs`` the observed transitions (externals set true, every other ``seen/2`` false).
 
         For a planner whose facts hold no ``observed/4`` (those cannot be unseen): a learner whose
-        state space was re-abstracted keeps its grounding (:mod:`qreason.relabel`).
+        state space was re-abstracted keeps its grounding (:mod:`qreason.plannercache`).
 
         :param pairs: the observed ``(src, dst)`` transitions.
         """

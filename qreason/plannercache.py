@@ -104,10 +104,6 @@ class RelabelledPlanner:
         """The base planner's timing of the last query."""
         return self.base.timing
 
-    def states(self) -> list[str]:
-        """Every state name, sorted."""
-        return sorted(self._down)
-
     def _to_base(self, name: str) -> str:
         """The base planner's name of the state ``name`` denotes (as leniently as :meth:`Planner.resolve`)."""
         found = self._down.get(name) or self._down.get("".join(name.split()).strip("[]"))
@@ -136,14 +132,6 @@ class RelabelledPlanner:
     def set_seen(self, pairs: Iterable[Pair]) -> None:
         """Make exactly ``pairs`` (current names) the observed transitions."""
         self.base.set_seen((self._to_base(s), self._to_base(t)) for s, t in pairs)
-
-    def update(self, table: TransitionTable) -> None:
-        """:meth:`~qreason.planner.Planner.update` with the table's names translated."""
-        down = self._to_base
-        self.base.update(TransitionTable(
-            observed={(down(s), down(t)): dict(a) for (s, t), a in table.observed.items()},
-            failed={(down(s), down(t)): n for (s, t), n in table.failed.items()},
-        ))
 
     def knowledge(self, goal: Goal, barred: Iterable[Pair] = ()) -> Knowledge:
         """:meth:`~qreason.planner.Planner.knowledge` in the current names (sorted as the planner sorts)."""
@@ -224,6 +212,7 @@ class KeptPlanner:
             if self.relabel:
                 self.planner.set_seen(seen)
             else:  # observations are never unseen in one space: the new ones become externals
+                assert isinstance(self.planner, Planner)  # edited rules: never relabelled
                 self.planner.update(_table(observed))
             self._cache.clear()
             self._seen = seen

@@ -26,6 +26,7 @@ from qreason.domain import Domain
 from qreason.errors import InputError
 from qreason.quantity import QValue, show_value
 from qreason.records import EpisodeTrace, PlanRecord
+from qreason.samples import wrap_float
 from qreason.statespace import QualitativeState, StateSpace
 
 __all__ = ["SwitchingLandmark", "Bisection", "turned_short", "caught_at_goal", "trial_passed", "straight_into_goal",
@@ -218,7 +219,7 @@ def turned_short(space: StateSpace, domain: Domain, record: PlanRecord, toleranc
         period = qs.high - qs.low if qs.circular else math.inf
 
         def wrap(d: float, period: float = period) -> float:  # a difference the short way round
-            return (d + period / 2) % period - period / 2 if abs(d) > period / 2 else d
+            return wrap_float(d, period) if abs(d) > period / 2 else d  # (unchanged bits inside half a period)
 
         # the interval's end away from the landmark aimed at (a circular range's ends are one landmark)
         far_end = interval.lo if abs(wrap(aimed.lo - interval.hi)) < abs(wrap(aimed.lo - interval.lo)) else interval.hi
