@@ -136,6 +136,7 @@ class PlannedEpisode:
         self.idx = 0  # plan.states[idx] is the state the current step leaves
         self.entered = 0  # the control step at which plan.states[idx] was entered
         self.holding = False
+        self.start_hold = False  # held from the start, within the goal's hold band (set by start())
         self.random_left = 0  # control steps of a random action left (no plan at all)
         self.explore_at = explore_at
         self.predictor: DelayPredictor | None = None  # the controls in flight (set by start() when delayed)
@@ -298,6 +299,10 @@ class PlannedEpisode:
                                             self.u)
         self.here = self.space.locate(self.obs)
         self.current = self.here.name
+        self.start_hold = self.capture and not self.reach and self.in_hold_band(self.obs)
+        if self.start_hold:  # begun within the goal's hold band: held, as if the goal had been reached
+            self._at_goal()
+            return
         try:
             self.new_plan(self.current, 0)
         except NoPlanError:
@@ -376,6 +381,9 @@ class PlannedEpisode:
         if self.plan is not None and t + 1 - self.entered > self.stuck_steps:
             self._fail("stuck", self.current, nxt)
             self._after_failure(self.current, t + 1)
+        if self.start_hold:  # still held since the start (the hold lost, a plan is made: no longer)
+            self.start_hold = self.holding
+            self.trace.held_from_start = t + 1 if self.holding else t
         self.obs, self.t = nxt, t + 1
 
     def run(self) -> EpisodeTrace:

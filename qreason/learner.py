@@ -365,9 +365,14 @@ class Learner:
         controls = list(domain.controls)
         evidence, prior = self.prior_traces + self.traces, len(self.prior_traces)
         neutral = [c.neutral for c in controls]
-        batch = [(evidence[k].observations, self.prior_dt_s if k < prior else domain.dt_s, applied_controls(
-            evidence[k].controls, self.settings.execution.delay_steps if k >= prior else self.prior_delay_steps,
-            np.array(neutral))) for k in range(self._abstracted, len(evidence))]
+        batch = []
+        for k in range(self._abstracted, len(evidence)):
+            trace, first = evidence[k], evidence[k].held_from_start  # the steps held from the start: no evidence
+            if first < len(trace.rewards):
+                applied = applied_controls(trace.controls, self.settings.execution.delay_steps if k >= prior
+                                           else self.prior_delay_steps, np.array(neutral))
+                batch.append((trace.observations[first:], self.prior_dt_s if k < prior else domain.dt_s,
+                              applied[first:]))
         for steps in abstract_traces(self.space, batch, controls):  # in one array: a new space abstracts all
             self.transitions.add_steps(steps)
         self._abstracted = len(evidence)

@@ -266,6 +266,10 @@ class EpisodeTrace:
     :param explored_from: the plan step whose failure it explored from.
     :param readings: ``(T + 1, k)`` the sensors' raw readings where a state estimator turned them into
         ``observations`` (:mod:`qreason.estimator`); ``None``: the observations are the readings.
+    :param held_from_start: how many steps from the start the goal was held because the episode
+        began within its hold band (no plan was made); the learner abstracts no transitions from
+        them: they are the regulator's, in states no plan chose, and an interval's transitions seen
+        there (a pendulum righted from 9 deg) do not hold across the interval.
     """
 
     controls: np.ndarray
@@ -280,6 +284,7 @@ class EpisodeTrace:
     explored_at: int | None = None
     explored_from: Pair | None = None
     readings: np.ndarray | None = None
+    held_from_start: int = 0
 
     def end_at(self, steps: int, terminated: bool = True) -> None:
         """The episode ended after ``steps`` steps: keep only those.

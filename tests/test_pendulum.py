@@ -187,3 +187,74 @@ def test_creeping_transitions_are_barred_softly():
     plain = _Planner([[S1, "0/pos", "0/zero"]])
     _episode(ExecutionSettings(), plain, SCRIPT[:1])
     assert plain.queries[0] == set()
+
+
+class _StartAt:
+    """Pendulum-v1, every episode started at ``start`` (theta, theta_dot) instead of gymnasium's draw."""
+
+    def __init__(self, plant) -> None:
+        self.plant, self.start = plant, (0.0, 0.0)
+
+    def reset(self, rng: np.random.Generator) -> np.ndarray:
+        self.plant.reset(rng)  # gymnasium's own reset, then its state replaced
+        env = self.plant.env
+        env.unwrapped.state = np.array(self.start, dtype=float)
+        raw = np.array([math.cos(self.start[0]), math.sin(self.start[0]), self.start[1]], dtype=np.float32)
+        self.plant._last = np.asarray(env.observation(raw), dtype=float)  # what the plant observes there
+        return self.plant._last.copy()
+
+    def step(self, controls: np.ndarray):
+        return self.plant.step(controls)
+
+    @property
+    def episode_return(self) -> float:
+        return self.plant.episode_return
+
+
+@pytest.fixture(scope="module")
+def started_at() -> tuple[Learner, _StartAt]:
+    import dataclasses
+
+    task = get_task("pendulum")
+    plant = _StartAt(task.make_plant())
+    task = dataclasses.replace(task, make_plant=lambda: plant)
+    learner = Learner(task, domain_settings(task, LearnerSettings(seed=0)))
+    for _ in range(5):
+        plant.start = tuple(float(v) for v in np.random.default_rng(len(learner.traces)).uniform([-3, -1], [3, 1]))
+        learner.run_episode()
+    return learner, plant
+
+
+def test_an_episode_begun_within_the_hold_band_is_held_and_teaches_no_transitions(started_at):
+    """A pendulum started 9 deg from upright, falling away slowly, is caught by the goal's hold (the
+    plan would have gone down and round, -128 against -0.3); the held steps give no transitions:
+    seen in the interval they cross near the top, they do not hold across it."""
+    learner, plant = started_at
+    before = learner.transitions.copy()
+    plant.start = (math.radians(-9.0), -0.23)
+    summary = learner.run_episode()
+    trace = learner.traces[-1]
+    assert summary.plans == [] and trace.held_from_start == len(trace.rewards) == 200
+    assert summary.balanced and summary.gym_return > -5.0
+    assert learner.transitions == before
+
+
+def test_a_hold_from_the_start_that_is_lost_plans_and_its_steps_from_then_on_are_evidence(started_at):
+    """Started within the hold band but moving away too fast to be held (14 deg, 1.9 rad/s: full
+    torque brakes it at 2.4 rad/s^2 only): held until it leaves the band, then planned; the steps
+    from there on are abstracted as in any episode."""
+    learner, plant = started_at
+    before = learner.transitions.copy()
+    plant.start = (math.radians(14.0), 1.9)
+    summary = learner.run_episode()
+    trace = learner.traces[-1]
+    assert 0 < trace.held_from_start < 40 and summary.plans
+    assert summary.plans[0]["step"] == trace.held_from_start
+    assert len(learner.transitions) > len(before) or learner.transitions != before
+
+
+def test_an_episode_begun_outside_the_hold_band_plans_from_its_first_step(started_at):
+    learner, plant = started_at
+    plant.start = (math.radians(120.0), 0.0)
+    summary = learner.run_episode()
+    assert learner.traces[-1].held_from_start == 0 and summary.plans[0]["step"] == 0
