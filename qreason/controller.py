@@ -30,7 +30,7 @@ import numpy as np
 
 from qreason.assembly import chains, make_executor, make_planner
 from qreason.checkpoint import ALLOWED, load_checkpoint
-from qreason.episode import Chooser, PlannedEpisode, choose_by
+from qreason.episode import PlannedEpisode
 from qreason.errors import InputError
 from qreason.estimator import EstimatingPlant, StateEstimator
 from qreason.expression import observe_all
@@ -38,6 +38,7 @@ from qreason.goal import in_region
 from qreason.guard import Guard
 from qreason.io import atomic_path
 from qreason.plannercache import CachedPlans
+from qreason.plans import Chooser, choose_by
 from qreason.records import EpisodeTrace, LearnerSettings
 from qreason.rules import rule_files
 from qreason.safestate import load_state, save_state

@@ -21,7 +21,7 @@ the control's limits; elsewhere (a fast arrival) the qualitative action at full 
 from __future__ import annotations
 
 import logging
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Iterable, Sequence
 from typing import Protocol
 
 import numpy as np
@@ -34,14 +34,14 @@ from qreason.goal import goal_states, in_region
 from qreason.guard import Guard
 from qreason.linearhold import LinearHold
 from qreason.model import QualitativeModel
-from qreason.plans import Plan, PlanStep, choose_plan
+from qreason.plans import Chooser, Plan, PlanStep, choose_by
 from qreason.records import EpisodeTrace, ExecutionSettings, Goal, Pair, PlanRecord
 from qreason.samples import wrap_float
 from qreason.statespace import QualitativeState, StateSpace
 from qreason.targets import creeping_transitions, goal_hold, region_goal, step_goal
 from qreason.task import Plant, Task, terminated, true_observation
 
-__all__ = ["PlanSource", "PlannedEpisode", "run_planned_episode", "choose_by"]
+__all__ = ["PlanSource", "PlannedEpisode", "run_planned_episode"]
 
 log = logging.getLogger(__name__)
 
@@ -51,17 +51,6 @@ class PlanSource(Protocol):
     def plans(self, init: str, goal: Goal, depth: int, *, barred: Iterable[Pair] = ()) -> list[Plan]:
         """Every plan from ``init`` to ``goal`` of 1..``depth`` steps avoiding ``barred``, canonically sorted."""
         ...
-
-
-#: Picks one plan from the canonically sorted candidates with the episode's generator.
-Chooser = Callable[[Sequence[Plan], np.random.Generator], Plan]
-
-
-def choose_by(settings: ExecutionSettings) -> Chooser:
-    """The plan choice ``settings.plan_choice`` names: uniform among the shortest, or among all."""
-    if settings.plan_choice == "shortest":
-        return lambda plans, rng: choose_plan([p for p in plans if len(p) == len(plans[0])], rng)
-    return choose_plan
 
 
 class PlannedEpisode:

@@ -361,16 +361,15 @@ class Learner:
     def _abstract_evidence(self) -> None:
         """Abstract the episodes not yet abstracted (a source run's first) into observed transitions."""
         assert self.space is not None
-        domain = self.task.domain
-        controls = list(domain.controls)
+        domain, controls = self.task.domain, list(self.task.domain.controls)
         evidence, prior = self.prior_traces + self.traces, len(self.prior_traces)
-        neutral = [c.neutral for c in controls]
+        neutral = np.array([c.neutral for c in controls])
         batch = []
         for k in range(self._abstracted, len(evidence)):
             trace, first = evidence[k], evidence[k].held_from_start  # the steps held from the start: no evidence
             if first < len(trace.rewards):
                 applied = applied_controls(trace.controls, self.settings.execution.delay_steps if k >= prior
-                                           else self.prior_delay_steps, np.array(neutral))
+                                           else self.prior_delay_steps, neutral)
                 batch.append((trace.observations[first:], self.prior_dt_s if k < prior else domain.dt_s,
                               applied[first:]))
         for steps in abstract_traces(self.space, batch, controls):  # in one array: a new space abstracts all

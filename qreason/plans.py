@@ -11,7 +11,7 @@ continuity hypothesis). :func:`choose_plan` draws one uniformly with the caller'
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import cached_property
 from typing import Any
@@ -19,9 +19,9 @@ from typing import Any
 import numpy as np
 
 from qreason.errors import NoPlanError
-from qreason.records import Pair
+from qreason.records import ExecutionSettings, Pair
 
-__all__ = ["PlanStep", "Plan", "Knowledge", "Timing", "choose_plan"]
+__all__ = ["PlanStep", "Plan", "Knowledge", "Timing", "Chooser", "choose_plan", "choose_by"]
 
 
 @dataclass(frozen=True)
@@ -133,3 +133,14 @@ def choose_plan(plans: Sequence[Plan], rng: np.random.Generator) -> Plan:
     if not plans:
         raise NoPlanError("no plan to choose from")
     return plans[int(rng.integers(len(plans)))]
+
+
+#: Picks one plan from the canonically sorted candidates with the episode's generator.
+Chooser = Callable[[Sequence[Plan], np.random.Generator], Plan]
+
+
+def choose_by(settings: ExecutionSettings) -> Chooser:
+    """The plan choice ``settings.plan_choice`` names: uniform among the shortest, or among all."""
+    if settings.plan_choice == "shortest":
+        return lambda plans, rng: choose_plan([p for p in plans if len(p) == len(plans[0])], rng)
+    return choose_plan
