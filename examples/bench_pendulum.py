@@ -13,7 +13,8 @@ few minutes on one core; ``--seeds 4 --episodes 10`` for a quick look).
   of Pendulum-v1's exact dynamics and reward (bilinear interpolation, periodic in theta), then the
   greedy policy of the time-varying value functions run on the true dynamics from the *same start
   states* as the late episodes; its mean return is the reference (an achievable return, so a lower
-  bound on the optimum that tightens with the grid).
+  bound on the optimum that tightens with the grid). Below the table: the gap to it per late episode,
+  by the start's angle from upright (where the return is lost).
 - **RL Baselines3 Zoo** (``benchmark.md``, not re-run here): the published mean returns of the
   tuned agents on Pendulum-v1.
 """
@@ -181,7 +182,8 @@ def main() -> None:
     t0 = time.process_time()
     dp = GridDP(nt, nw, na).solve()
     starts = np.array([s for r in runs for s in r["starts"][half:]])
-    optimum = float(np.mean(dp.returns(starts)))
+    best = dp.returns(starts)
+    optimum = float(np.mean(best))
     dp_s = time.process_time() - t0
     gap = check_against_gymnasium(starts[0], np.random.default_rng(0).uniform(-2, 2, STEPS))
     planned_cpu = np.median([c for r in runs for c, k in zip(r["episode_cpu_s"], r["kinds"], strict=True)
@@ -203,6 +205,19 @@ def main() -> None:
           f"{optimum:.1f} |")
     for name, value in ZOO.items():
         print(f"| {name} (RL Baselines3 Zoo, published) | - | - | - | {value:.1f} |")
+    print()
+    late = np.array([x for r in runs for x in r["returns"][half:]])
+    print(f"The gap to the DP on the same starts: {np.mean(best - late):.1f} per late episode; by the start's "
+          "angle from upright (Pendulum-v1 starts at rest within 1 rad/s):")
+    print()
+    print("| start, deg from upright | late episodes | mean gap to the DP | share of the whole gap |")
+    print("|---|---|---|---|")
+    angle = np.degrees(np.abs((starts[:, 0] + math.pi) % (2 * math.pi) - math.pi))
+    for lo in range(0, 180, 30):
+        inside = (angle >= lo) & (angle < lo + 30)
+        if inside.any():
+            print(f"| {lo}-{lo + 30} | {int(inside.sum())} | {np.mean((best - late)[inside]):.1f} | "
+                  f"{np.sum((best - late)[inside]) / len(late):.1f} |")
     print()
     print(f"Median CPU time of a planned episode (refinement included): {1000 * planned_cpu:.0f} ms; a run "
           f"{np.median([r['cpu_s'] for r in runs]):.1f} s; the DP {dp_s:.0f} s (its step matches gymnasium's "

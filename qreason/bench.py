@@ -330,8 +330,9 @@ def _forget_manager(pool: ProcessPoolExecutor) -> None:
     if manager is None:
         return
     manager.join(timeout=2.0)
-    if not manager.is_alive():
-        getattr(cfp, "_threads_wakeups", {}).pop(manager, None)
+    # taken off even while still closing (a loaded machine): the interpreter's own shutdown still
+    # joins the thread, but the exit handler then never writes to its closed pipe
+    getattr(cfp, "_threads_wakeups", {}).pop(manager, None)
 
 
 def sweep(

@@ -38,8 +38,8 @@ from qreason.goal import in_region
 from qreason.guard import Guard
 from qreason.io import atomic_path
 from qreason.plannercache import CachedPlans
-from qreason.plans import Chooser, choose_by
-from qreason.records import EpisodeTrace, LearnerSettings
+from qreason.plans import Chooser, cheapest, choose_by, failure_rates
+from qreason.records import EpisodeTrace, LearnerSettings, Pair
 from qreason.rules import rule_files
 from qreason.safestate import load_state, save_state
 from qreason.task import Task
@@ -53,6 +53,11 @@ KIND = "controller"
 def _first_shortest(plans: Sequence[Any], rng: np.random.Generator) -> Any:
     """The deterministic choice: the first of the canonically sorted candidates (a shortest one)."""
     return plans[0]
+
+
+def _first_of(rates: Mapping[Pair, float], failure_cost_steps: float) -> Chooser:
+    """The deterministic reliable choice: the first of the cheapest candidates (:func:`~qreason.plans.cheapest`)."""
+    return lambda plans, rng: cheapest(plans, rates, failure_cost_steps)[0]
 
 
 @dataclasses.dataclass
@@ -102,7 +107,10 @@ class Controller:
         self.guard = Guard.of(task)
         self.guard.responses.update(k.get("guard_lines") or {})
         self.rng = np.random.default_rng(seed)
-        self._random_choice: Chooser = choose_by(self.execution)
+        failed = dict(k.get("failed") or {})  # files from before the reliable plan choice have none
+        self._random_choice: Chooser = choose_by(self.execution, failed, k["observed"].counts())
+        self._first: Chooser = (_first_shortest if self.execution.plan_choice != "reliable" else _first_of(
+            failure_rates(failed, k["observed"].counts()), self.execution.failure_cost_steps))
         self._episodes: dict[int, PlannedEpisode] = {}
         self._fresh: set[int] = set()
         self._estimators: dict[int, StateEstimator] = {}  # noisy sensors: each environment's filter
@@ -191,7 +199,7 @@ class Controller:
                               guard=self.guard.fresh(), linear_hold=self.linear_hold)
 
     def _chooser(self, deterministic: bool) -> Chooser:
-        return _first_shortest if deterministic else self._random_choice
+        return self._first if deterministic else self._random_choice
 
     def reset(self, observation: Any = None, env: int = 0) -> None:
         """Begin a new episode (for environment ``env`` of a batch); with ``observation``, plan from it now."""
@@ -313,6 +321,7 @@ def knowledge_of(state: Mapping[str, Any], task: Task) -> dict[str, Any]:
         "model": state["model"],
         "space": state["space"],
         "observed": TransitionTable(observed={pair: dict(a) for pair, a in table.observed.items()}),
+        "failed": dict(table.failed),  # evidence for the reliable plan choice only, never the planner's
         "fields": dict(state["fields"]),
         "top_speeds": dict(state["top_speeds"]),
         "circular": sorted(state["_circular"]),

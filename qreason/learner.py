@@ -1,7 +1,6 @@
 """The learning loop: experiment, induce, abstract, plan, execute, feed back, every episode.
 
->>> # from qreason.domains import get_task
->>> # learner = Learner(get_task("cartpole"), LearnerSettings(seed=0))
+>>> # learner = Learner(qreason.domains.get_task("cartpole"), LearnerSettings(seed=0))
 >>> # for _ in range(10): print(learner.run_episode())
 
 The first ``experimentation`` episodes apply random forces of random durations. After each of
@@ -42,6 +41,7 @@ from qreason.memory import PlanMemory
 from qreason.model import QualitativeModel, model_changes
 from qreason.planner import Planner
 from qreason.plannercache import CachedPlans, KeptPlanner
+from qreason.plans import choose_by
 from qreason.records import EpisodeSummary, EpisodeTrace, ExecutionSettings, LearnerSettings
 from qreason.regions import Induction, TreeOptions, induce_full, make_settings
 from qreason.samples import Samples
@@ -201,9 +201,8 @@ class Learner:
         else:
             assert self.space is not None and self.model is not None
             self._update_preferred()
-            preferred = self.memory.plan_for_episode()
+            preferred, execution = self.memory.plan_for_episode(), self.settings.execution
             used_preferred = preferred is not None
-            execution = self.settings.execution
             if execution.hold == "smooth" and not self._hold_supported():
                 execution = replace(execution, hold="bang-bang")  # the full-scale hold teaches the field first
             explore_at = None if used_preferred else repeated_failure(  # trapped: explore where the plans fail
@@ -212,6 +211,7 @@ class Learner:
                 self.task, self.space, self.model, self._plans_source(), self.executor(),
                 execution, self.rng, plant=self.plant, preferred=preferred, guard=Guard.of(self.task, self.traces),
                 linear_hold=self.linear_hold, explore_at=explore_at,
+                choose=choose_by(execution, self.transitions.failed, self.transitions.counts()),
             ).run()
         if isinstance(self.plant, EstimatingPlant):  # the raw readings beside the estimates
             trace.readings = np.array(self.plant.readings[: len(trace.observations)])

@@ -11,7 +11,7 @@ continuity hypothesis). :func:`choose_plan` draws one uniformly with the caller'
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from functools import cached_property
 from typing import Any
@@ -21,7 +21,8 @@ import numpy as np
 from qreason.errors import NoPlanError
 from qreason.records import ExecutionSettings, Pair
 
-__all__ = ["PlanStep", "Plan", "Knowledge", "Timing", "Chooser", "choose_plan", "choose_by"]
+__all__ = ["PlanStep", "Plan", "Knowledge", "Timing", "Chooser", "choose_plan", "choose_by", "cheapest",
+           "failure_rates", "plan_cost"]
 
 
 @dataclass(frozen=True)
@@ -139,8 +140,37 @@ def choose_plan(plans: Sequence[Plan], rng: np.random.Generator) -> Plan:
 Chooser = Callable[[Sequence[Plan], np.random.Generator], Plan]
 
 
-def choose_by(settings: ExecutionSettings) -> Chooser:
-    """The plan choice ``settings.plan_choice`` names: uniform among the shortest, or among all."""
+def failure_rates(failed: Mapping[Pair, int], seen: Mapping[Pair, int]) -> dict[Pair, float]:
+    """The share of failures among the tries of every transition that failed: ``f / (n + f + 1)``
+    with ``f`` its failures in plans and ``n`` the times it was observed (the one keeps a single
+    failure of a transition never seen below certainty).
+
+    >>> failure_rates({("a", "b"): 3}, {("a", "b"): 1, ("b", "c"): 5})
+    {('a', 'b'): 0.6}
+    """
+    return {pair: f / (seen.get(pair, 0) + f + 1) for pair, f in sorted(failed.items()) if f > 0}
+
+
+def plan_cost(plan: Plan, rates: Mapping[Pair, float], failure_cost_steps: float) -> float:
+    """A plan's expected cost in steps: each step one, plus ``failure_cost_steps`` times its failure rate."""
+    return len(plan) + failure_cost_steps * sum(rates.get((step.src, step.dst), 0.0) for step in plan.steps)
+
+
+def cheapest(plans: Sequence[Plan], rates: Mapping[Pair, float], failure_cost_steps: float) -> list[Plan]:
+    """The plans of least :func:`plan_cost`, in their given order (with no failure known: the shortest)."""
+    costs = [plan_cost(p, rates, failure_cost_steps) for p in plans]
+    best = min(costs, default=0.0)
+    return [p for p, c in zip(plans, costs, strict=True) if c <= best + 1e-9]
+
+
+def choose_by(settings: ExecutionSettings, failed: Mapping[Pair, int] | None = None,
+              seen: Mapping[Pair, int] | None = None) -> Chooser:
+    """The plan choice ``settings.plan_choice`` names: uniform among the shortest, among all, or
+    (``reliable``) among the cheapest by the evidence ``failed`` (failures in plans) and ``seen``
+    (observations), pair -> count; with no evidence given, ``reliable`` is ``shortest``."""
+    if settings.plan_choice == "reliable":
+        rates, cost = failure_rates(failed or {}, seen or {}), settings.failure_cost_steps
+        return lambda plans, rng: choose_plan(cheapest(plans, rates, cost), rng)
     if settings.plan_choice == "shortest":
         return lambda plans, rng: choose_plan([p for p in plans if len(p) == len(plans[0])], rng)
     return choose_plan

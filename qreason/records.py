@@ -21,6 +21,9 @@ import numpy as np
 from qreason.defaults import DEPTH, MAX_TIME_STEPS, STUCK_STEPS, SWITCH_TOLERANCE
 from qreason.errors import InputError
 
+#: How a plan is chosen among the planner's candidates (:attr:`ExecutionSettings.plan_choice`).
+PLAN_CHOICES = ("shortest", "uniform", "reliable")
+
 #: How a reached goal is held (:attr:`ExecutionSettings.hold`).
 HOLDS = ("smooth", "bang-bang")
 
@@ -43,8 +46,12 @@ class ExecutionSettings:
     """Settings of plan execution.
 
     :param depth: plans have 1..depth steps.
-    :param plan_choice: ``shortest`` (uniform among the shortest plans) or ``uniform`` (uniform
-        among all plans up to ``depth``, the paper's choice).
+    :param plan_choice: ``shortest`` (uniform among the shortest plans), ``uniform`` (uniform
+        among all plans up to ``depth``, the paper's choice) or ``reliable`` (uniform among the
+        plans of least expected cost: a step costs one, plus ``failure_cost_steps`` times the share
+        of its tries that failed so far, :func:`~qreason.plans.cheapest`).
+    :param failure_cost_steps: what a failed step costs, in plan steps, to the ``reliable`` choice
+        (the re-plan from wherever the system went instead).
     :param lookahead: aim at the goal itself once it is at most this many plan steps ahead.
     :param stuck_s: a plan step that takes longer than this counts as failed (``None``:
         :data:`~qreason.defaults.STUCK_STEPS` control periods of the domain, see :meth:`resolved`).
@@ -78,6 +85,7 @@ class ExecutionSettings:
 
     depth: int = DEPTH
     plan_choice: str = "shortest"
+    failure_cost_steps: float = 6.0
     lookahead: int = 2
     stuck_s: float | None = None
     rate_per_step: float | None = None
@@ -97,8 +105,11 @@ class ExecutionSettings:
             raise InputError(f"hold must be one of {', '.join(HOLDS)}, got {self.hold!r}")
         if self.bars_last not in ("episode", "next_step"):
             raise InputError(f"bars_last must be episode or next_step, got {self.bars_last!r}")
-        if self.plan_choice not in ("shortest", "uniform"):
-            raise InputError(f"plan choice must be shortest or uniform, got {self.plan_choice!r}")
+        if self.plan_choice not in PLAN_CHOICES:
+            raise InputError(f"plan choice must be one of {', '.join(PLAN_CHOICES)}, got {self.plan_choice!r}")
+        if not (isinstance(self.failure_cost_steps, (int, float)) and not isinstance(self.failure_cost_steps, bool)
+                and math.isfinite(self.failure_cost_steps) and self.failure_cost_steps >= 0):
+            raise InputError(f"failure_cost_steps must be a number of plan steps >= 0, got {self.failure_cost_steps!r}")
         if self.depth < 1:
             raise InputError(f"depth must be >= 1, got {self.depth}")
         if isinstance(self.delay_steps, bool) or not isinstance(self.delay_steps, int) or self.delay_steps < 0:

@@ -192,6 +192,10 @@ class TransitionTable:
         """
         return sum(self.observed.get((src, dst), {}).values())
 
+    def counts(self) -> dict[Pair, int]:
+        """How often each observed transition was seen, over all actions."""
+        return {pair: sum(actions.values()) for pair, actions in self.observed.items()}
+
     def failures(self, src: str, dst: str) -> int:
         """How often ``src -> dst`` failed.
 

@@ -258,3 +258,27 @@ def test_an_episode_begun_outside_the_hold_band_plans_from_its_first_step(starte
     plant.start = (math.radians(120.0), 0.0)
     summary = learner.run_episode()
     assert learner.traces[-1].held_from_start == 0 and summary.plans[0]["step"] == 0
+
+
+def test_the_reliable_choice_takes_the_way_round_where_the_straight_push_keeps_failing():
+    """Pendulum-v1 chooses its plans reliably (its description): from a slow swing near the bottom the
+    one-step plan straight up is the shortest, but with its failures counted the first plan avoids it."""
+    import dataclasses
+
+    task = get_task("pendulum")
+    plant = _StartAt(task.make_plant())
+    task = dataclasses.replace(task, make_plant=lambda: plant)
+    settings = domain_settings(task, LearnerSettings(seed=0))
+    assert settings.execution.plan_choice == "reliable"
+    firsts = {}
+    for choice in ("shortest", "reliable"):
+        learner = Learner(task, dataclasses.replace(settings, execution=dataclasses.replace(
+            settings.execution, plan_choice=choice)))
+        for k in range(4):
+            plant.start = tuple(float(v) for v in np.random.default_rng(k).uniform([-3, -1], [3, 1]))
+            learner.run_episode()
+        learner.transitions.add_failure("0..180/neg", "0/zero", 20)  # as twenty slow swings found
+        plant.start = (math.radians(165.0), -0.3)
+        firsts[choice] = learner.run_episode().plans[0]["plan"]["states"]
+    assert firsts["shortest"] == ["0..180/neg", "0/zero"]
+    assert firsts["reliable"][0] == "0..180/neg" and ("0/zero" not in firsts["reliable"][:2])

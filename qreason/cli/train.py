@@ -83,8 +83,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="hypotheses: observed transitions plus continuity hypotheses into the goal (default); "
                    "observed: observed transitions only, nothing deduced (not the paper's method, which also "
                    "deduces them)")
-    p.add_argument("--plan-choice", choices=["shortest", "uniform"], default="shortest",
-                   help="shortest: uniform among the shortest plans (default); uniform: among all up to DEPTH")
+    p.add_argument("--plan-choice", choices=["shortest", "uniform", "reliable"], default="shortest",
+                   help="shortest: uniform among the shortest plans (default); uniform: among all up to DEPTH; "
+                   "reliable: among the plans of least expected steps, a failed try of a step costing 6 more")
     p.add_argument("--hold", choices=["smooth", "bang-bang"], default="smooth",
                    help="how the goal is held once reached: smooth (the least control the acceleration field says "
                    "brings it back, default) or bang-bang (the qualitative action at full scale)")
