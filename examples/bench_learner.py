@@ -28,7 +28,8 @@ Variants:
   force acts one or two steps late, and the learner is told: ``--delay-steps``; ``-untold``: not),
   ``qreason-cart20`` (a 20 kg cart), ``qreason-offset``
   (starts up to 0.3 rad off hanging down), ``qreason-noise40`` (40 N force noise, margin 0.05),
-  ``qreason-rig`` (sensor noise, one step of delay and 20 N force noise).
+  ``qreason-rig`` (sensor noise, one step of delay and 20 N force noise); ``qreason-offset-reliable``
+  and ``qreason-cart20-reliable``: the same plants with ``--plan-choice reliable``.
 
 ``--seed-start S`` takes seeds ``S .. S + seeds - 1``: report seeds nobody developed on beside the
 ones that were.
@@ -87,6 +88,10 @@ VARIANTS = {
                        "plant": {"cart_mass_kg": 20.0}},
     "qreason-offset": {"transitions": "hypotheses", "plan_choice": "shortest", "landmarks": True,
                        "plant": {"start_offset_rad": 0.3}},
+    "qreason-offset-reliable": {"transitions": "hypotheses", "plan_choice": "reliable", "landmarks": True,
+                                "plant": {"start_offset_rad": 0.3}},
+    "qreason-cart20-reliable": {"transitions": "hypotheses", "plan_choice": "reliable", "landmarks": True,
+                                "plant": {"cart_mass_kg": 20.0}},
     "qreason-noise40": {"transitions": "hypotheses", "plan_choice": "shortest", "landmarks": True,
                         "plant": {"force_noise_n": 40.0}, "margin": 0.05},
     "qreason-rig": {"transitions": "hypotheses", "plan_choice": "shortest", "landmarks": True,
