@@ -210,11 +210,11 @@ def main() -> None:
     print(f"The gap to the DP on the same starts: {np.mean(best - late):.1f} per late episode; by the start's "
           "angle from upright (Pendulum-v1 starts at rest within 1 rad/s):")
     print()
-    print("| start, deg from upright | late episodes | mean gap to the DP | share of the whole gap |")
+    print("| start, deg from upright | late episodes | mean gap to the DP | its part of the mean gap |")
     print("|---|---|---|---|")
     angle = np.degrees(np.abs((starts[:, 0] + math.pi) % (2 * math.pi) - math.pi))
     for lo in range(0, 180, 30):
-        inside = (angle >= lo) & (angle < lo + 30)
+        inside = (angle >= lo) & ((angle < lo + 30) | (lo + 30 == 180))
         if inside.any():
             print(f"| {lo}-{lo + 30} | {int(inside.sum())} | {np.mean((best - late)[inside]):.1f} | "
                   f"{np.sum((best - late)[inside]) / len(late):.1f} |")

@@ -400,6 +400,8 @@ class PlannedEpisode:
             if self.reach:  # the last step's states and progress, before the episode may end
                 self.observe(nxt)
             if terminated(plant):  # the plant ended the episode: nothing after it is observed
+                if self.start_hold and self.holding:  # held from the start to the end
+                    trace.held_from_start = t + 1
                 if self.record is not None and self.plan is not None:
                     self.record.outcome, self.record.reached = "terminated", self.idx
                 trace.end_at(t + 1)

@@ -128,8 +128,9 @@ class Explanation:
 
 
 def path_taken(learner: Learner, episode: int) -> Plan | None:
-    """The loop-free qualitative path of ``episode`` (1-based) from its start to the goal's first arrival."""
-    if learner.space is None:
+    """The loop-free qualitative path of ``episode`` (1-based) from its start to the goal's first arrival
+    (``None`` also for an episode held from its start: the regulator's, no plan's)."""
+    if learner.space is None or learner.traces[episode - 1].held_from_start:
         return None
     found = executed_path(learner.space, learner.task.domain, learner.traces[episode - 1])
     if found is None:

@@ -99,6 +99,9 @@ class PlanMemory:
         :param space: the state space it ran in.
         :param domain: the domain.
         """
+        if trace.held_from_start and not trace.plans:
+            return  # held from its start within the goal's hold band: no plan was tried
+        used_preferred = used_preferred and bool(trace.plans) and trace.plans[0].candidates == 0  # followed it
         if self.retry_shortest:
             self._after_shortest_retry(trace, space, domain)
         else:

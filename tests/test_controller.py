@@ -198,3 +198,27 @@ def test_a_controller_files_description_is_data_its_plant_never_built(tmp_path, 
     assert not marker.exists()
     # with a description the user trusts, the same file evaluates
     assert main(["evaluate", str(tmp_path / "evil.npz"), "--episodes", "1", "--domain", str(desc)]) == 0
+
+
+def test_a_reliable_controller_chooses_as_the_learner_and_deterministically_the_first_of_the_cheapest(tmp_path):
+    """The failure counts travel in the controller's file: its deterministic choice is the first of the
+    cheapest plans (not the first shortest), its random one draws among them."""
+    from qreason.plans import Plan, PlanStep
+
+    task = get_task("pendulum")
+    learner = Learner(task, domain_settings(task, LearnerSettings(seed=1)))
+    for _ in range(4):
+        learner.run_episode()
+    learner.transitions.add_failure("s", "g", 9)  # a pair no plan of the run has: only the choice reads it
+    Controller.from_learner(learner, {"domain": "pendulum", "plant": {}}).save(tmp_path / "p.npz")
+    controller = Controller.load(tmp_path / "p.npz")
+    assert controller.execution.plan_choice == "reliable"
+
+    def plan(*states):
+        return Plan(tuple(PlanStep(a, b, "u:inc") for a, b in zip(states[:-1], states[1:], strict=True)))
+
+    straight, round_ = plan("s", "g"), plan("s", "r", "g")
+    rng = np.random.default_rng(0)
+    assert controller._chooser(True)([straight, round_], rng) is round_
+    assert controller._chooser(False)([straight, round_], rng) is round_
+    assert controller._chooser(True)([plan("s", "t", "g"), round_], rng).states == ("s", "t", "g")

@@ -237,6 +237,9 @@ def test_an_episode_begun_within_the_hold_band_is_held_and_teaches_no_transition
     assert summary.plans == [] and trace.held_from_start == len(trace.rewards) == 200
     assert summary.balanced and summary.gym_return > -5.0
     assert learner.transitions == before
+    from qreason.explain import path_taken
+
+    assert path_taken(learner, len(learner.traces)) is None  # explain shows no plan for it: it had none
 
 
 def test_a_hold_from_the_start_that_is_lost_plans_and_its_steps_from_then_on_are_evidence(started_at):
@@ -250,7 +253,7 @@ def test_a_hold_from_the_start_that_is_lost_plans_and_its_steps_from_then_on_are
     trace = learner.traces[-1]
     assert 0 < trace.held_from_start < 40 and summary.plans
     assert summary.plans[0]["step"] == trace.held_from_start
-    assert len(learner.transitions) > len(before) or learner.transitions != before
+    assert sum(learner.transitions.counts().values()) > sum(before.counts().values())  # observed, not failed
 
 
 def test_an_episode_begun_outside_the_hold_band_plans_from_its_first_step(started_at):

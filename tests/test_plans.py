@@ -57,3 +57,16 @@ def test_a_bad_failure_cost_is_refused(bad):
         ExecutionSettings(plan_choice="reliable", failure_cost_steps=bad)
     with pytest.raises(InputError, match="plan choice must be one of shortest, uniform, reliable"):
         ExecutionSettings(plan_choice="fastest")
+
+
+@pytest.mark.parametrize(("flag", "expected"), [([], "reliable"), (["--plan-choice", "shortest"], "shortest")])
+def test_the_command_lines_plan_choice_wins_over_the_descriptions(tmp_path, flag, expected):
+    """Pendulum-v1's description chooses reliably; `--plan-choice shortest`, the default's own value, still wins."""
+    import json
+
+    from qreason.cli import main
+
+    out = tmp_path / "run"
+    assert main(["train", "--domain", "pendulum", "--episodes", "3", "--no-progress", "--out", str(out), *flag]) == 0
+    settings = json.loads((out / "summary.json").read_text())["settings"]
+    assert settings["execution"]["plan_choice"] == expected

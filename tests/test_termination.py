@@ -172,3 +172,30 @@ def test_a_description_says_what_an_end_is(tmp_path):
                                 'tolerance = { theta = "radians(10)" }\nterminated = "maybe"'), encoding="utf-8")
     with pytest.raises(InputError, match="success.terminated: expected one of failure, success"):
         get_task(str(bad))
+
+
+def test_an_episode_held_from_its_start_to_its_end_abstracts_none_of_its_steps():
+    """Begun inside the goal's hold band, held (here by an executor that only pushes) until the plant
+    ends it: every step run counts as held from the start, so the learner abstracts none of them."""
+    from qreason.episode import run_planned_episode
+    from qreason.model import QualitativeModel
+    from qreason.records import ExecutionSettings
+    from qreason.statespace import StateSpace
+
+    task = _task(hold_exit={"p": 0.6})  # the start, p = 0, lies 0.5 from the goal: inside
+
+    class NoPlan:
+        def plans(self, init, goal, depth, *, barred=()):
+            raise AssertionError("an episode begun in the hold band plans nothing")
+
+    class FullPush:
+        def decide(self, values, goal, signs, controls):
+            from types import SimpleNamespace
+
+            return SimpleNamespace(controls={"u": 4.0})
+
+    trace = run_planned_episode(task, StateSpace.from_domain(task.domain), QualitativeModel(regions=[]),
+                                NoPlan(), FullPush(), ExecutionSettings(), np.random.default_rng(0),  # type: ignore[arg-type]
+                                plant=CartOnTrack())
+    assert trace.terminated and trace.plans == [] and len(trace.rewards) < task.episode_steps
+    assert trace.held_from_start == len(trace.rewards)

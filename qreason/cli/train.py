@@ -83,9 +83,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="hypotheses: observed transitions plus continuity hypotheses into the goal (default); "
                    "observed: observed transitions only, nothing deduced (not the paper's method, which also "
                    "deduces them)")
-    p.add_argument("--plan-choice", choices=["shortest", "uniform", "reliable"], default="shortest",
-                   help="shortest: uniform among the shortest plans (default); uniform: among all up to DEPTH; "
-                   "reliable: among the plans of least expected steps, a failed try of a step costing 6 more")
+    p.add_argument("--plan-choice", choices=["shortest", "uniform", "reliable"], default=None,
+                   help="shortest: uniform among the shortest plans (the default, unless the domain's description "
+                   "sets another); uniform: among all up to DEPTH; reliable: among the plans of least expected "
+                   "steps, a failed try of a step costing failure_cost_steps (6) more")
     p.add_argument("--hold", choices=["smooth", "bang-bang"], default="smooth",
                    help="how the goal is held once reached: smooth (the least control the acceleration field says "
                    "brings it back, default) or bang-bang (the qualitative action at full scale)")
@@ -132,7 +133,7 @@ def _settings(args: argparse.Namespace):
     auto = args.delay_steps.strip() == "auto"
     if not auto and not re.fullmatch(r"[0-9]+", args.delay_steps.strip()):
         raise InputError(f"--delay-steps takes a whole number >= 0 or auto, got {args.delay_steps!r}")
-    execution = ExecutionSettings(depth=args.depth, plan_choice=args.plan_choice, hold=args.hold,
+    execution = ExecutionSettings(depth=args.depth, plan_choice=args.plan_choice or "shortest", hold=args.hold,
                                   delay_steps=0 if auto else int(args.delay_steps),
                                   explore_repeats=args.explore_repeats)
     return LearnerSettings(seed=args.seed, experimentation=args.experimentation or 3, transitions=args.transitions,
@@ -189,6 +190,9 @@ def run(args: argparse.Namespace) -> int:
             raise InputError(f"--switch-margin must lie in [0, 1), got {args.switch_margin}")
         task = get_task(args.domain, plant, args.trust)
         settings = domain_settings(task, _settings(args))  # the description's [learner] / [execution]
+        if args.plan_choice is not None:  # said on the command line: it wins, the default's value too
+            settings = dataclasses.replace(settings, execution=dataclasses.replace(
+                settings.execution, plan_choice=args.plan_choice))
         fixed = (getattr(task, "settings", None) or {}).get("learner", {})
         if args.experimentation is None and settings.experiments == "informed" and "experimentation" not in fixed:
             settings = dataclasses.replace(settings, experimentation=1)  # one informed episode unless told
