@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -38,8 +38,8 @@ from qreason.goal import in_region
 from qreason.guard import Guard
 from qreason.io import atomic_path
 from qreason.plannercache import CachedPlans
-from qreason.plans import Chooser, cheapest, choose_by, failure_rates
-from qreason.records import EpisodeTrace, LearnerSettings, Pair
+from qreason.plans import Chooser, choose_by
+from qreason.records import EpisodeTrace, LearnerSettings
 from qreason.rules import rule_files
 from qreason.safestate import load_state, save_state
 from qreason.task import Task
@@ -48,16 +48,6 @@ from qreason.transitions import TransitionTable
 __all__ = ["Controller", "KIND", "EvaluatedEpisode", "knowledge_of"]
 
 KIND = "controller"
-
-
-def _first_shortest(plans: Sequence[Any], rng: np.random.Generator) -> Any:
-    """The deterministic choice: the first of the canonically sorted candidates (a shortest one)."""
-    return plans[0]
-
-
-def _first_of(rates: Mapping[Pair, float], failure_cost_steps: float) -> Chooser:
-    """The deterministic reliable choice: the first of the cheapest candidates (:func:`~qreason.plans.cheapest`)."""
-    return lambda plans, rng: cheapest(plans, rates, failure_cost_steps)[0]
 
 
 @dataclasses.dataclass
@@ -107,10 +97,9 @@ class Controller:
         self.guard = Guard.of(task)
         self.guard.responses.update(k.get("guard_lines") or {})
         self.rng = np.random.default_rng(seed)
-        failed = dict(k.get("failed") or {})  # files from before the reliable plan choice have none
-        self._random_choice: Chooser = choose_by(self.execution, failed, k["observed"].counts())
-        self._first: Chooser = (_first_shortest if self.execution.plan_choice != "reliable" else _first_of(
-            failure_rates(failed, k["observed"].counts()), self.execution.failure_cost_steps))
+        failed, seen = dict(k.get("failed") or {}), k["observed"].counts()  # older files have no failures
+        self._random_choice: Chooser = choose_by(self.execution, failed, seen)
+        self._first: Chooser = choose_by(self.execution, failed, seen, deterministic=True)
         self._episodes: dict[int, PlannedEpisode] = {}
         self._fresh: set[int] = set()
         self._estimators: dict[int, StateEstimator] = {}  # noisy sensors: each environment's filter

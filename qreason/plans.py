@@ -21,8 +21,8 @@ import numpy as np
 from qreason.errors import NoPlanError
 from qreason.records import ExecutionSettings, Pair
 
-__all__ = ["PlanStep", "Plan", "Knowledge", "Timing", "Chooser", "choose_plan", "choose_by", "cheapest",
-           "failure_rates", "plan_cost"]
+__all__ = ["PlanStep", "Plan", "Knowledge", "Timing", "Chooser", "choose_plan", "choose_by", "choice_pool",
+           "cheapest", "failure_rates", "plan_cost"]
 
 
 @dataclass(frozen=True)
@@ -163,14 +163,24 @@ def cheapest(plans: Sequence[Plan], rates: Mapping[Pair, float], failure_cost_st
     return [p for p, c in zip(plans, costs, strict=True) if c <= best + 1e-9]
 
 
-def choose_by(settings: ExecutionSettings, failed: Mapping[Pair, int] | None = None,
-              seen: Mapping[Pair, int] | None = None) -> Chooser:
-    """The plan choice ``settings.plan_choice`` names: uniform among the shortest, among all, or
-    (``reliable``) among the cheapest by the evidence ``failed`` (failures in plans) and ``seen``
+def choice_pool(settings: ExecutionSettings, failed: Mapping[Pair, int] | None = None,
+                seen: Mapping[Pair, int] | None = None) -> Callable[[Sequence[Plan]], list[Plan]]:
+    """The plans ``settings.plan_choice`` chooses among, in their given order: the shortest, all, or
+    (``reliable``) the cheapest by the evidence ``failed`` (failures in plans) and ``seen``
     (observations), pair -> count; with no evidence given, ``reliable`` is ``shortest``."""
     if settings.plan_choice == "reliable":
         rates, cost = failure_rates(failed or {}, seen or {}), settings.failure_cost_steps
-        return lambda plans, rng: choose_plan(cheapest(plans, rates, cost), rng)
+        return lambda plans: cheapest(plans, rates, cost)
     if settings.plan_choice == "shortest":
-        return lambda plans, rng: choose_plan([p for p in plans if len(p) == len(plans[0])], rng)
-    return choose_plan
+        return lambda plans: [p for p in plans if len(p) == len(plans[0])]
+    return list
+
+
+def choose_by(settings: ExecutionSettings, failed: Mapping[Pair, int] | None = None,
+              seen: Mapping[Pair, int] | None = None, deterministic: bool = False) -> Chooser:
+    """The plan choice ``settings.plan_choice`` names (:func:`choice_pool`): uniform among its plans,
+    or (``deterministic``) the first of them, a shortest one where the evidence ranks none lower."""
+    pool = choice_pool(settings, failed, seen)
+    if deterministic:
+        return lambda plans, rng: pool(plans)[0]
+    return lambda plans, rng: choose_plan(pool(plans), rng)

@@ -70,3 +70,11 @@ def test_the_command_lines_plan_choice_wins_over_the_descriptions(tmp_path, flag
     assert main(["train", "--domain", "pendulum", "--episodes", "3", "--no-progress", "--out", str(out), *flag]) == 0
     settings = json.loads((out / "summary.json").read_text())["settings"]
     assert settings["execution"]["plan_choice"] == expected
+
+
+def test_the_deterministic_choice_is_the_first_the_random_one_could_draw():
+    rng = np.random.default_rng(0)
+    for choice, failed, first in (("shortest", {}, OTHER), ("uniform", {}, OTHER),
+                                  ("reliable", {("s", "p"): 5}, DIRECT)):
+        pick = choose_by(ExecutionSettings(plan_choice=choice), failed=failed, deterministic=True)
+        assert pick([OTHER, DIRECT, ROUND], rng) is first
