@@ -2,11 +2,15 @@
 
 For a derivative chain ``position' = velocity, velocity' = acceleration`` driven by a control
 ``u`` in ``[u_low, u_high]``, the field holds, per bin of the position, a least-squares line
-``acceleration ~ b0 + b1 u`` fitted on the observed samples. It answers "how hard can I push the
-position in direction ``d`` from here?": ``max over u of d (b0 + b1 u)``, which is negative where
-gravity (or any drift) beats the control. This is the paper's goal-state deceleration regression
-applied everywhere; the largest acceleration ever seen is *not* available everywhere (on a
-torque-limited pendulum it is mostly gravity).
+``acceleration ~ b0 + b1 u`` fitted on the observed samples. The fit also takes the position's
+own effect within the bin (``+ b2 (position - centre)``, ``b0`` the line at the bin's centre):
+a control held while the position sweeps a bin is correlated with the position there, and on a
+line in ``u`` alone the position's effect (gravity's gradient, say) would pass for the control's.
+
+It answers "how hard can I push the position in direction ``d`` from here?": ``max over u of
+d (b0 + b1 u)``, which is negative where gravity (or any drift) beats the control. This is the
+paper's goal-state deceleration regression applied everywhere; the largest acceleration ever
+seen is *not* available everywhere (on a torque-limited pendulum it is mostly gravity).
 
 Bins with too few samples, or with no spread in ``u``, borrow the samples of their neighbours
 (the window widens until ``min_samples`` are found), so every bin has a line once the field is
@@ -148,9 +152,12 @@ class FieldSums:
     Each bin keeps its count, the smallest and largest control, and the sums of ``d``, ``a``,
     ``d^2`` and ``d a``, where ``d`` is the control measured from the bin's reference (the first
     control it was given), so that the sums keep a small spread of the control however large the
-    control is; a bin's line (and a window's, where it borrows from its neighbours) is the
-    least-squares line of those sums. Adding the new samples costs what they cost, and the field
-    is the same as one fitted on all samples at once up to rounding.
+    control is, and of ``q``, ``q^2``, ``q d`` and ``q a``, with ``q`` the position measured from
+    the bin's centre; a bin's line (and a window's, where it borrows from its neighbours, moved to
+    the centre of the bin it is for) is the least-squares fit ``a ~ b0 + b1 u + b2 q`` of those
+    sums (the line in ``u`` alone where the position does not vary independently of the control).
+    Adding the new samples costs what they cost, and the field is the same as one fitted on all
+    samples at once up to rounding.
 
     :param low: the position at the left edge of the first bin.
     :param bin_width: width of a bin.
@@ -167,6 +174,9 @@ class FieldSums:
         self.count = np.zeros(bins)
         self.ref = np.zeros(bins)  # each bin's reference control (its first; 0 while it has none)
         self.sums = np.zeros((4, bins))  # d, a, d^2, d a, with d = u - ref
+        self.psums = np.zeros((4, bins))  # q, q^2, q d, q a, with q = position - the bin's centre
+        self.q_min = np.full(bins, np.inf)  # the range of q seen in each bin
+        self.q_max = np.full(bins, -np.inf)
         self.u_min = np.full(bins, np.inf)
         self.u_max = np.full(bins, -np.inf)
 
@@ -209,7 +219,7 @@ class FieldSums:
         :param bounds: the range covered by a linear position (default: the positions' range).
         """
         fresh = cls.for_samples(position, u_limits, period, bounds=bounds)
-        if sums is None or "ref" not in sums.__dict__ or sums.n > len(position) or (
+        if sums is None or not {"ref", "psums", "q_min"} <= sums.__dict__.keys() or sums.n > len(position) or (
                 sums.low, sums.bin_width, sums.period, sums.u_limits) != (
                 fresh.low, fresh.bin_width, fresh.period, fresh.u_limits):
             sums = fresh
@@ -236,6 +246,13 @@ class FieldSums:
         self.count += np.bincount(index, minlength=self.bins)
         for row, w in enumerate((v, acc, v * v, v * acc)):
             self.sums[row] += np.bincount(index, weights=w, minlength=self.bins)
+        q = pos - (self.low + (index + 0.5) * self.bin_width)
+        if self.period is not None:  # a position given beyond the period lies in its bin modulo it
+            q = np.mod(q + self.period / 2.0, self.period) - self.period / 2.0
+        for row, w in enumerate((q, q * q, q * v, q * acc)):
+            self.psums[row] += np.bincount(index, weights=w, minlength=self.bins)
+        np.minimum.at(self.q_min, index, q)
+        np.maximum.at(self.q_max, index, q)
         np.minimum.at(self.u_min, index, u)
         np.maximum.at(self.u_max, index, u)
 
@@ -253,7 +270,7 @@ class FieldSums:
             )
         bins = self.bins
         everything = range(bins)
-        global_line = self._line(everything)
+        global_line = self._line(everything, None)
         own = self._lines_of_bins()  # every bin's own line at once; the loop below only for those that borrow
         enough = (self.count >= min_samples) & (self.u_max > self.u_min)
         b0, b1, counts = [], [], []
@@ -273,7 +290,7 @@ class FieldSums:
                 else:
                     chosen = [k for k in window if 0 <= k < bins]
             n = int(self.count[list(chosen)].sum())
-            line = self._line(chosen) if n >= 3 and self._varies(chosen) else global_line
+            line = self._line(chosen, b) if n >= 3 and self._varies(chosen) else global_line
             b0.append(line[0])
             b1.append(line[1])
             counts.append(n)
@@ -282,14 +299,9 @@ class FieldSums:
 
     def _lines_of_bins(self) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`_line` of every bin on its own (the same arithmetic, one array operation each)."""
-        n = self.count
-        sv, sa, svv, sva = self.sums
-        var = n * svv - sv * sv
         with np.errstate(divide="ignore", invalid="ignore"):
-            slope = (n * sva - sv * sa) / var
-            intercept = (sa - slope * sv) / n  # at the bin's reference control
-            flat = ~(var > 0)  # as _line: no spread left, the mean and no slope
-            return np.where(flat, sa / n, intercept - slope * self.ref), np.where(flat, 0.0, slope)
+            b0, b1 = _solve(self.count, self.sums, self.psums, (self.q_min <= 0) & (self.q_max >= 0))
+        return b0 - b1 * self.ref, b1
 
     def _varies(self, chosen: list[int] | range) -> bool:
         sel = list(chosen)
@@ -298,26 +310,78 @@ class FieldSums:
     def _enough(self, chosen: list[int] | range, min_samples: int) -> bool:
         return int(self.count[list(chosen)].sum()) >= min_samples and self._varies(chosen)
 
-    def _line(self, chosen: list[int] | range) -> tuple[float, float]:
-        """Least-squares ``a ~ b0 + b1 u`` of the samples in the ``chosen`` bins, from their sums.
+    def _line(self, chosen: list[int] | range, centre: int | None) -> tuple[float, float]:
+        """Least-squares ``a ~ b0 + b1 u (+ b2 q)`` of the samples in the ``chosen`` bins, from their sums.
 
-        The bins' sums are moved to one reference (the first chosen bin's that has samples) first.
+        The bins' sums are moved to one reference control (the first chosen bin's that has samples)
+        and to the centre of bin ``centre`` first; ``b0`` is the line at that centre. The position
+        term only interpolates: with no ``centre``, or a centre outside the samples' positions (a
+        bin far from any sample), the line in ``u`` alone.
         """
         sel = [b for b in chosen if self.count[b] > 0]
         if not sel:
             return 0.0, 0.0
         ref = float(self.ref[sel[0]])
-        n = sv = sa = svv = sva = 0.0
+        n = sv = sa = svv = sva = sq = sqq = sqv = sqa = 0.0
+        low, high = math.inf, -math.inf  # the positions' range, from the centre
         for b in sel:
             nb = float(self.count[b])
             h = float(self.ref[b]) - ref
+            o = self._offset(b, centre)
             s1, s_a, s2, s1a = (float(x) for x in self.sums[:, b])
+            q1, q2, qd, qa = (float(x) for x in self.psums[:, b])
             n, sa = n + nb, sa + s_a
             sv += s1 + nb * h
             svv += s2 + 2.0 * h * s1 + nb * h * h
             sva += s1a + h * s_a
-        var = n * svv - sv * sv
-        if not var > 0:  # no spread in u: the mean acceleration, no slope
-            return sa / n, 0.0
-        slope = (n * sva - sv * sa) / var
-        return (sa - slope * sv) / n - slope * ref, slope
+            sq += q1 + nb * o
+            sqq += q2 + 2.0 * o * q1 + nb * o * o
+            sqv += qd + o * s1 + h * q1 + nb * h * o
+            sqa += qa + o * s_a
+            low, high = min(low, o + float(self.q_min[b])), max(high, o + float(self.q_max[b]))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            b0, b1 = _solve(np.array([n]), np.array([[sv], [sa], [svv], [sva]]), np.array([[sq], [sqq], [sqv], [sqa]]),
+                            np.array([centre is not None and low <= 0.0 <= high]))
+        return float(b0[0]) - float(b1[0]) * ref, float(b1[0])
+
+    def _offset(self, b: int, centre: int | None) -> float:
+        """Bin ``b``'s centre measured from bin ``centre``'s (the shorter way round a period)."""
+        if centre is None:
+            return 0.0
+        k = b - centre
+        if self.period is not None:
+            k = (k + self.bins // 2) % self.bins - self.bins // 2
+        return k * self.bin_width
+
+
+#: The least share of a position's spread in a bin that the control leaves unexplained for the
+#: position term to be fitted (a variance inflation of at most 100); below it, the line in ``u``.
+MIN_FREE_POSITION = 0.01
+
+
+def _solve(n: np.ndarray, sums: np.ndarray, psums: np.ndarray, inside: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(b0, b1)`` of ``a ~ b0 + b1 d + b2 q`` from the sums (``b0`` at ``d = q = 0``), elementwise.
+
+    ``sums`` holds the rows ``d, a, d^2, d a`` and ``psums`` the rows ``q, q^2, q d, q a``
+    (:class:`FieldSums`), ``n`` the counts.
+
+    With no spread in ``d``: the mean acceleration and no slope. Where ``q = 0`` is not ``inside``
+    the samples' positions, or ``q`` has no spread of its own (none, or all of it explained by
+    ``d``): the line in ``d`` alone.
+    """
+    sv, sa, svv, sva = sums
+    sq, sqq, sqv, sqa = psums
+    cvv = svv - sv * sv / n
+    cva = sva - sv * sa / n
+    cqq = sqq - sq * sq / n
+    cqv = sqv - sq * sv / n
+    cqa = sqa - sq * sa / n
+    det = cvv * cqq - cqv * cqv
+    free = inside & (cqq > 0) & (det > MIN_FREE_POSITION * cvv * cqq)
+    slope2 = cva / cvv
+    slope3 = (cva * cqq - cqa * cqv) / det
+    gradient = np.where(free, (cqa * cvv - cva * cqv) / det, 0.0)
+    slope = np.where(free, slope3, slope2)
+    b0 = (sa - slope * sv - gradient * sq) / n
+    flat = ~(cvv > 0)  # no spread left in the control: the mean and no slope
+    return np.where(flat, sa / n, b0), np.where(flat, 0.0, slope)

@@ -312,3 +312,17 @@ def estimate_delay(task: Task, traces: Sequence[EpisodeTrace], chains: Sequence[
         if cost < best_cost * (1 - 1e-9):
             best, best_cost = d, cost
     return best
+
+
+def traces_samples(task: Task, traces: Sequence[EpisodeTrace], first: int, chains: Sequence[Chain],
+                   drop_switch_samples: bool = False, delay_steps: int = 0, estimated: bool = False) -> Samples:
+    """The induction samples of ``traces`` (:func:`episode_samples` of each, its hold left out), the
+    first numbered episode ``first``.
+
+    :param delay_steps: the actuator's delay: accelerations are paired with the control applied.
+    :param estimated: accelerations from the estimated velocities (a noisy sensor).
+    """
+    parts = [without_hold(episode_samples(task, tr, first + e, chains, drop_switch_samples,
+                                          delay_steps=delay_steps, estimated=estimated), tr, delay_steps)
+             for e, tr in enumerate(traces)]
+    return Samples({n: np.concatenate([p[n] for p in parts]) for n in parts[0].names})

@@ -32,7 +32,7 @@ from qreason.episode import PlannedEpisode
 from qreason.errors import InputError
 from qreason.estimator import EstimatingPlant, StateEstimator
 from qreason.executor import Chain, Executor
-from qreason.experiment import episode_samples, estimate_delay, random_episode, without_hold
+from qreason.experiment import estimate_delay, random_episode, traces_samples
 from qreason.exploration import repeated_failure
 from qreason.guard import Guard
 from qreason.knowledge import StartingKnowledge
@@ -86,6 +86,7 @@ class Learner:
         self.experiment_episodes = self.settings.experimentation
         self._circular: set[str] = set()
         self._abstracted = 0  # evidence and traces already abstracted into self.transitions
+        self._sampled = 0  # traces already turned into samples (copies of samples held are dropped)
         # knowledge carried over from another run (from_knowledge); empty for a run from scratch
         self.prior_traces: list[EpisodeTrace] = []  # evidence of transitions only
         self.prior_dt_s = self.task.domain.dt_s  # their step time
@@ -154,6 +155,8 @@ class Learner:
                              "start a new run, or train it again with this version")
         learner = cls(task, state["settings"])
         learner.__dict__.update({k: v for k, v in state.items() if k not in cls._TRANSIENT})
+        if "_sampled" not in state and learner.samples is not None:  # an earlier version's: its samples say
+            learner._sampled = int(learner.samples["episode"].max()) + 1
         return learner
 
     def set_time_limit(self, limit: TimeLimit) -> None:
@@ -216,8 +219,8 @@ class Learner:
         if isinstance(self.plant, EstimatingPlant):  # the raw readings beside the estimates
             trace.readings = np.array(self.plant.readings[: len(trace.observations)])
         self._feedback(trace)
-        if trace.kind == "planned":
-            self.memory.after_episode(trace, used_preferred, self.space, self.task.domain)
+        if trace.kind == "planned":  # run on another plant's fields (no sample here yet): no trial of a switch
+            self.memory.after_episode(trace, used_preferred and self.samples is not None, self.space, self.task.domain)
         if self.episode >= self.experiment_episodes:
             self.refine()
             if self.episode == self.experiment_episodes and self._needs_more_experiments():
@@ -281,13 +284,8 @@ class Learner:
             self.transitions.add_failure(src, dst)
 
     def _samples_of(self, traces: list[EpisodeTrace], first: int) -> Samples:
-        chains = self.chains()
-        delay = self.settings.execution.delay_steps  # accelerations paired with the control applied
-        estimated = bool(self.settings.sensor_noise)  # accelerations from the estimated velocities
-        parts = [without_hold(episode_samples(self.task, tr, first + e, chains, self.settings.drop_switch_samples,
-                                              delay_steps=delay, estimated=estimated), tr, delay)
-                 for e, tr in enumerate(traces)]
-        return Samples({n: np.concatenate([p[n] for p in parts]) for n in parts[0].names})
+        return traces_samples(self.task, traces, first, self.chains(), self.settings.drop_switch_samples,
+                              self.settings.execution.delay_steps, bool(self.settings.sensor_noise))
 
     def refine(self) -> None:
         """Refine the model with the new samples, rebuild the state space if it changed, abstract the
@@ -324,7 +322,7 @@ class Learner:
                     and self.induction.agreement(carried) >= self.model_check):
                 self.induction = self.induction.with_model(carried)  # the evidence agrees: keep it
         else:
-            done = int(self.samples["episode"].max()) + 1 if self.samples is not None else 0
+            done = self._sampled
             if done < len(self.traces):
                 more = self._samples_of(self.traces[done:], done)
                 if not len(more):  # episodes the plant ended at once: nothing new to label
@@ -336,6 +334,7 @@ class Learner:
                     if not self.induction.agreement(self.induction.model) >= self.model_check:
                         self.induction = self.induction.relearned(self.rng)
                 self.samples = self.induction.samples
+        self._sampled = len(self.traces)
         induced = self.induction.model
         if self.model is None or model_changes(self.model, induced, self.settings.boundary_tolerance):
             self.model = induced

@@ -73,7 +73,8 @@ class Induction:
     derivatives: dict[tuple[str, str], PadeResult]
     settings: InductionSettings
     index: TubeIndex | None = field(default=None, compare=False, repr=False)
-    __transient__ = ("index",)  # rebuilt by the next extend: not part of a saved state
+    held: HeldRows | None = field(default=None, compare=False, repr=False)
+    __transient__ = ("index", "held")  # rebuilt by the next extend: not part of a saved state
 
     def __getstate__(self) -> dict[str, object]:
         """The state pickled: everything but the tubes kept for :meth:`extend`."""
@@ -105,6 +106,7 @@ class Induction:
             remembered plan often adds no label): the evidence does not disagree with the model,
             so there is nothing to refine.
         """
+        more = self.new_evidence(more)
         if len(more) == 0:
             return self
         samples = self.samples.concat(more)  # both checked when they were made: the join needs no check
@@ -125,8 +127,30 @@ class Induction:
         }
         labels, classes = _classes(derivatives, self.settings)
         if agreement is not None and self._agrees(more, labels[len(self.samples):], classes, agreement):
-            return Induction(self.model, samples, labels, classes, derivatives, self.settings, index)
-        return replace(_from_labels(samples, self.settings, derivatives, labels, classes, rng), index=index)
+            return Induction(self.model, samples, labels, classes, derivatives, self.settings, index, self.held)
+        return replace(_from_labels(samples, self.settings, derivatives, labels, classes, rng), index=index,
+                       held=self.held)
+
+    def new_evidence(self, more: Samples) -> Samples:
+        """The rows of ``more`` that copy no sample held (nor an earlier row of ``more``).
+
+        A copy (the same control, conditions and acceleration, to the last bit) is no new
+        evidence: a remembered plan repeated on a deterministic plant gives the same samples in
+        every episode. Kept, the copies would fill the tubes of each other's labels, and a wrong
+        label somewhere on the path would gain a sample with every repeat until the tree gave it a
+        region of its own. A noisy plant never repeats itself, so nothing is dropped there.
+        """
+        held = self.held
+        if held is None or held.n != len(self.samples):  # none yet, or moved on by a later extend of these
+            held = HeldRows(set(_row_keys(self.samples, self.settings)), len(self.samples))
+        keep = np.zeros(len(more), dtype=bool)
+        for i, key in enumerate(_row_keys(more, self.settings)):
+            if key not in held.keys:
+                held.keys.add(key)
+                keep[i] = True
+        held.n = len(self.samples) + int(keep.sum())  # now the rows of the extended samples
+        self.held = held
+        return more if keep.all() else more.take(np.flatnonzero(keep))
 
     def _index(self, samples: Samples) -> TubeIndex | None:
         """The tubes over these samples, to be extended to ``samples`` (built when missing or taken on by
@@ -185,11 +209,31 @@ class Induction:
     def relearned(self, rng: np.random.Generator | None = None) -> Induction:
         """The regions learned again from every label (the samples' labels unchanged)."""
         return replace(_from_labels(self.samples, self.settings, self.derivatives, self.labels, self.classes, rng),
-                       index=self.index)
+                       index=self.index, held=self.held)
 
     def with_model(self, model: QualitativeModel) -> Induction:
         """The same samples and labels, standing by ``model`` (kept when the labels agree with it)."""
-        return Induction(model, self.samples, self.labels, self.classes, self.derivatives, self.settings, self.index)
+        return Induction(model, self.samples, self.labels, self.classes, self.derivatives, self.settings, self.index,
+                         self.held)
+
+
+@dataclass
+class HeldRows:
+    """The rows of ``n`` samples as :func:`_row_keys` (shared along a chain of extends, like the tubes).
+
+    :param keys: the rows' keys.
+    :param n: the number of samples they are the rows of.
+    """
+
+    keys: set[bytes]
+    n: int
+
+
+def _row_keys(samples: Samples, settings: InductionSettings) -> list[bytes]:
+    """Each sample's values of the columns induction reads, as bytes (equal for copies only)."""
+    columns = [*input_names(settings), *settings.y]
+    rows = np.ascontiguousarray(np.column_stack([np.asarray(samples[n], dtype=float) for n in columns]))
+    return [row.tobytes() for row in rows]
 
 
 def _agreement(model: QualitativeModel, samples: Samples, labels: np.ndarray,

@@ -76,11 +76,14 @@ def test_field_sums_added_episode_by_episode_give_the_fit_on_all_samples():
     np.testing.assert_allclose(part.b0, whole.b0, rtol=0, atol=1e-9)
     np.testing.assert_allclose(part.b1, whole.b1, rtol=0, atol=1e-9)
     assert part.counts == whole.counts
-    # the per-bin lines are least-squares lines: against numpy's on one bin's samples
+    # the per-bin lines are least-squares fits in the control and the position: against numpy's on one
+    # bin's samples, the position measured from the bin's centre (b0 is the line there)
     k = whole.bin_of(0.3)
     inside = np.array([whole.bin_of(t) for t in theta]) == k
-    line = np.linalg.lstsq(np.column_stack([np.ones(inside.sum()), u[inside]]), acc[inside], rcond=None)[0]
-    np.testing.assert_allclose([whole.b0[k], whole.b1[k]], line, rtol=1e-9, atol=1e-9)
+    centre = whole.low + (k + 0.5) * whole.bin_width
+    design = np.column_stack([np.ones(inside.sum()), u[inside], theta[inside] - centre])
+    line = np.linalg.lstsq(design, acc[inside], rcond=None)[0]
+    np.testing.assert_allclose([whole.b0[k], whole.b1[k]], line[:2], rtol=1e-9, atol=1e-9)
 
 
 def test_field_sums_start_again_when_the_bins_change():
@@ -102,7 +105,7 @@ def test_a_bin_with_enough_samples_has_the_line_of_its_own_sums():
     sums = FieldSums.brought_up(None, theta, acc, u, (-2.0, 2.0), 2 * math.pi)
     field = sums.field()
     for b in range(field.bins):
-        assert (field.b0[b], field.b1[b]) == sums._line([b])
+        assert (field.b0[b], field.b1[b]) == pytest.approx(sums._line([b], b), rel=1e-12, abs=1e-12)
 
 
 @pytest.mark.parametrize("limits, values", [((-1.0, 1.0), (0.999999, 1.0)), ((-100.0, 100.0), (99.999, 100.0)),
@@ -118,11 +121,46 @@ def test_a_small_spread_of_the_control_or_unbounded_limits_keep_the_slope(limits
 
 
 def test_sums_from_a_checkpoint_of_an_earlier_version_are_built_again():
-    """Sums saved by a version that kept them otherwise (no per-bin reference) are not reused."""
+    """Sums saved by a version that kept them otherwise (no position sums, or no per-bin reference) are
+    not reused."""
     theta = np.linspace(-3.0, 3.0, 400)
     u = np.tile([-1.0, 1.0], 200)
     sums = FieldSums.brought_up(None, theta, 2 * u, u, (-1.0, 1.0), 2 * math.pi)
-    old = object.__new__(FieldSums)
-    old.__dict__.update({k: v for k, v in sums.__dict__.items() if k != "ref"})  # as the loader rebuilds it
-    again = FieldSums.brought_up(old, theta, 2 * u, u, (-1.0, 1.0), 2 * math.pi)
-    assert again is not old and again.n == 400 and again.field() == sums.field()
+    for dropped in ("ref", "psums"):
+        old = object.__new__(FieldSums)
+        old.__dict__.update({k: v for k, v in sums.__dict__.items() if k != dropped})  # as the loader rebuilds it
+        again = FieldSums.brought_up(old, theta, 2 * u, u, (-1.0, 1.0), 2 * math.pi)
+        assert again is not old and again.n == 400 and again.field() == sums.field()
+
+
+def test_a_control_correlated_with_the_position_in_a_bin_is_not_given_the_position_s_effect():
+    """Held random controls are correlated with where the position is within a bin: the line in ``u``
+    alone then gives the control gravity's gradient there; the fit with the position term does not."""
+    rng = np.random.default_rng(12)
+    theta = rng.uniform(-math.pi, math.pi, 4000)
+    width = 2 * math.pi / 36
+    q = theta - (-math.pi + (np.floor((theta + math.pi) / width) + 0.5) * width)  # from the bin's centre
+    u = np.where(rng.random(4000) < 0.8, 2.0 * np.sign(q), rng.uniform(-2, 2, 4000))
+    acc = 15 * np.sin(theta) + 3 * u
+    field = AccelerationField.fit(theta, acc, u, (-2.0, 2.0), period=2 * math.pi)
+    np.testing.assert_allclose(field.b1, 3.0, atol=0.01)  # gravity's curvature within a bin is left
+    for x in (-0.1, 0.05, 2.0):  # b0: the line at the bin's centre
+        k = field.bin_of(x)
+        centre = -math.pi + (k + 0.5) * width
+        assert field.b0[k] == pytest.approx(15 * math.sin(centre), abs=0.02)
+    near_top = np.abs(theta) < width / 2  # the line in u alone is far off there: the test means something
+    line = np.linalg.lstsq(np.column_stack([np.ones(near_top.sum()), u[near_top]]), acc[near_top], rcond=None)[0]
+    assert abs(line[1] - 3.0) > 0.2
+
+
+def test_a_position_the_control_explains_falls_back_to_the_line_in_the_control():
+    """Where the position within a bin is all but a function of the control, the position term is not
+    fitted (it could not be told from the control's effect): the line in ``u`` alone, as before."""
+    theta = np.linspace(-math.pi + 1e-6, math.pi - 1e-6, 3600)
+    width = 2 * math.pi / 36
+    q = theta - (-math.pi + (np.floor((theta + math.pi) / width) + 0.5) * width)
+    u = 2.0 * q / (width / 2)  # the control is the position within the bin
+    acc = 1.0 + 3.0 * u
+    field = AccelerationField.fit(theta, acc, u, (-2.0, 2.0), period=2 * math.pi)
+    np.testing.assert_allclose(field.b1, 3.0, atol=1e-6)
+    np.testing.assert_allclose(field.b0, 1.0, atol=1e-6)

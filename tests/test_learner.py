@@ -155,15 +155,18 @@ def test_max_experimentation_must_cover_the_experimentation():
 def test_a_swing_past_the_goal_inside_the_hold_band_is_caught():
     """A swing that passes the goal state a little too fast, but inside the hold band (15 deg, 2 rad/s),
     counts as reaching the goal and the hold brakes it back; without that capture its last step
-    fails and the re-plan from just past the top goes the long way round. The example is seed 9,
-    whose first planned swing-up arrives too fast: caught it balances, uncaught it does not."""
+    fails and the re-plan from just past the top goes the long way round. The example is seed 0 on a
+    0.7 m pole, whose first planned swing-up arrives too fast: caught it balances, uncaught it does not."""
     from dataclasses import replace
 
-    caught = _train(9, 4)
+    task = get_task("cartpole", {"pole_length_m": 0.7})
+    settings = LearnerSettings(seed=0)
+    caught = Learner(task, settings)
+    for _ in range(4):
+        caught.run_episode()
     assert caught.summaries[-1].balanced
     assert any(p["outcome"] == "goal" for p in caught.summaries[-1].plans)
-    settings = LearnerSettings(seed=9)
-    loose = Learner(get_task("cartpole"), replace(settings, execution=replace(settings.execution, capture=False)))
+    loose = Learner(task, replace(settings, execution=replace(settings.execution, capture=False)))
     for _ in range(4):
         loose.run_episode()
     assert not loose.summaries[-1].balanced

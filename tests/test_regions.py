@@ -157,6 +157,30 @@ def test_extend_labels_only_the_new_samples_and_finds_the_same_regions():
     assert base.extend(Samples({k: v[:0] for k, v in more.columns.items()})) is base
 
 
+def test_copies_of_samples_held_are_no_new_evidence():
+    """A path repeated exactly (a remembered plan on a deterministic plant) adds its samples once: a
+    stretch of it whose samples say the wrong sign gains no weight from the repeats, and no region."""
+    settings = make_settings(["F"], ["y"], ["theta", "w"], ["theta"])
+    base = induce_full(_pendulum_like(0.0, n=1500, seed=1), settings)
+    rng = np.random.default_rng(4)
+    theta = rng.uniform(2.6, 2.8, 40)  # in the Q- half circle, the sign flipped: y rises with F
+    force = np.tile([-1.0, 1.0], 20) + rng.normal(0, 0.05, 40)
+    speed = rng.normal(size=40)
+    path = Samples({"F": force, "theta": theta, "w": speed, "y": np.sin(theta) + force + 0.1 * speed})
+    once = base.extend(path)
+    repeated = once
+    for _ in range(40):
+        repeated = repeated.extend(path)
+    assert len(repeated.samples) == len(once.samples) == 1540
+    assert [r.constraints for r in repeated.model.regions] == [r.constraints for r in base.model.regions]
+    # a copy within the new samples counts once too; the rows that are new are kept in their order
+    fresh = _pendulum_like(0.0, n=50, seed=5)
+    mixed = Samples({k: np.concatenate([path[k][:10], fresh[k], fresh[k][:5]]) for k in path.names})
+    grown = repeated.extend(mixed)
+    assert len(grown.samples) == 1590
+    np.testing.assert_array_equal(grown.samples["theta"][1540:], fresh["theta"])
+
+
 def test_extend_keeps_the_regions_when_new_labels_agree():
     first = _pendulum_like(0.0, n=1500, seed=1)
     settings = make_settings(["F"], ["y"], ["theta", "w"], ["theta"])

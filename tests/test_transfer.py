@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 
+from qreason.acceleration import FieldSums
 from qreason.checkpoint import through_file
 from qreason.domains import get_task
 from qreason.errors import InputError
@@ -58,6 +59,17 @@ def test_kept_plan_balances_in_the_first_episode_with_model_and_landmark(source,
     assert mark["value"] == pytest.approx(source.switches[0].value)
 
 
+def test_the_landmark_is_rechecked_on_the_new_plant_s_fields_not_the_source_s(source):
+    """The first episode on a changed plant runs on the source's acceleration fields: whatever it does
+    is no trial of the switching point here. The re-check waits for the first episode on fields
+    fitted on this plant's samples."""
+    learner = _transfer(source, SHORT, 1, retry_shortest=False)
+    (mark,) = learner.switches
+    assert mark.tuner.recheck and mark.tuner.history == []  # the reopened tuner: no trial yet
+    learner.run_episode()
+    assert not mark.tuner.recheck and len(mark.tuner.history) == 1
+
+
 def test_the_long_pole_swings_straight_up_and_drops_the_landmark(source):
     learner = _transfer(source, LONG, 2)
     report = transfer_report(learner)
@@ -86,9 +98,11 @@ def test_execution_parameters_are_relearned_on_the_new_plant(source):
     after = learner.fields["theta"]
     assert sum(after.counts) <= len(learner.samples) * 36  # fitted on the new plant's samples alone
     assert set(learner.samples["episode"]) == {0.0}
-    # the 2 m pole on a 5 kg cart: the same force gain, half the pull of gravity (g / l halves)
-    gravity_before, gravity_after = (max(abs(b) for b in f.b0) for f in (before, after))
-    assert gravity_after == pytest.approx(0.5 * gravity_before, rel=0.25)
+    # the field is the one of the new plant's samples alone (one episode: most of its bins borrow)
+    samples, period = learner.samples, 2 * np.pi
+    alone = FieldSums.brought_up(None, samples["theta"], samples["theta_ddot"], samples["F"], (-100.0, 100.0), period)
+    assert after == alone.field() and after != before
+    # the 2 m pole on a 5 kg cart: the same force gain
     assert max(abs(b) for b in after.b1) == pytest.approx(max(abs(b) for b in before.b1), rel=0.25)
     speeds = np.abs(learner.traces[0].observations[:, 1]).max()
     assert learner.top_speeds["theta_dot"] == pytest.approx(speeds)

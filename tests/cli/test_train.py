@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -170,7 +171,8 @@ def test_init_from_transfers_to_a_changed_plant(run_dir, tmp_path, capsys):
     kept = tmp_path / "kept"
     assert main(["train", "--init-from", str(run_dir), "--plant", "pole_length_m=2,pole_mass_kg=0.5,cart_mass_kg=5",
                  "--keep-plan", "--episodes", "2", "--out", str(kept), "--no-progress"]) == 0
-    assert "plan unchanged yes; theta switch" in capsys.readouterr().out
+    kept_line = capsys.readouterr().out  # whether the kept plan's landmark passes its re-check: tests/test_transfer.py
+    assert re.search(r"plan unchanged (yes|no); theta switch -?\d+\.\d deg -> -?\d+\.\d deg \(\d+ trials?\)", kept_line)
     # the transferred run resumes like any other
     assert main(["train", "--resume", str(out), "--episodes", "3", "--no-progress"]) == 0
     assert len(json.loads((out / "summary.json").read_text())["episode_rewards"]) == 3
