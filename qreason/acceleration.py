@@ -174,7 +174,7 @@ class FieldSums:
         self.count = np.zeros(bins)
         self.ref = np.zeros(bins)  # each bin's reference control (its first; 0 while it has none)
         self.sums = np.zeros((4, bins))  # d, a, d^2, d a, with d = u - ref
-        self.psums = np.zeros((4, bins))  # q, q^2, q d, q a, with q = position - the bin's centre
+        self.psums = np.zeros((5, bins))  # q, q^2, q d, q a, a^2, with q = position - the bin's centre
         self.q_min = np.full(bins, np.inf)  # the range of q seen in each bin
         self.q_max = np.full(bins, -np.inf)
         self.u_min = np.full(bins, np.inf)
@@ -219,7 +219,8 @@ class FieldSums:
         :param bounds: the range covered by a linear position (default: the positions' range).
         """
         fresh = cls.for_samples(position, u_limits, period, bounds=bounds)
-        if sums is None or not {"ref", "psums", "q_min"} <= sums.__dict__.keys() or sums.n > len(position) or (
+        if sums is None or not {"ref", "psums", "q_min"} <= sums.__dict__.keys() or len(sums.psums) != 5 or (
+                sums.n > len(position)) or (
                 sums.low, sums.bin_width, sums.period, sums.u_limits) != (
                 fresh.low, fresh.bin_width, fresh.period, fresh.u_limits):
             sums = fresh
@@ -249,7 +250,7 @@ class FieldSums:
         q = pos - (self.low + (index + 0.5) * self.bin_width)
         if self.period is not None:  # a position given beyond the period lies in its bin modulo it
             q = np.mod(q + self.period / 2.0, self.period) - self.period / 2.0
-        for row, w in enumerate((q, q * q, q * v, q * acc)):
+        for row, w in enumerate((q, q * q, q * v, q * acc, acc * acc)):
             self.psums[row] += np.bincount(index, weights=w, minlength=self.bins)
         np.minimum.at(self.q_min, index, q)
         np.maximum.at(self.q_max, index, q)
@@ -322,14 +323,14 @@ class FieldSums:
         if not sel:
             return 0.0, 0.0
         ref = float(self.ref[sel[0]])
-        n = sv = sa = svv = sva = sq = sqq = sqv = sqa = 0.0
+        n = sv = sa = svv = sva = sq = sqq = sqv = sqa = saa = 0.0
         low, high = math.inf, -math.inf  # the positions' range, from the centre
         for b in sel:
             nb = float(self.count[b])
             h = float(self.ref[b]) - ref
             o = self._offset(b, centre)
             s1, s_a, s2, s1a = (float(x) for x in self.sums[:, b])
-            q1, q2, qd, qa = (float(x) for x in self.psums[:, b])
+            q1, q2, qd, qa, aa = (float(x) for x in self.psums[:, b])
             n, sa = n + nb, sa + s_a
             sv += s1 + nb * h
             svv += s2 + 2.0 * h * s1 + nb * h * h
@@ -338,10 +339,11 @@ class FieldSums:
             sqq += q2 + 2.0 * o * q1 + nb * o * o
             sqv += qd + o * s1 + h * q1 + nb * h * o
             sqa += qa + o * s_a
+            saa += aa
             low, high = min(low, o + float(self.q_min[b])), max(high, o + float(self.q_max[b]))
         with np.errstate(divide="ignore", invalid="ignore"):
-            b0, b1 = _solve(np.array([n]), np.array([[sv], [sa], [svv], [sva]]), np.array([[sq], [sqq], [sqv], [sqa]]),
-                            np.array([centre is not None and low <= 0.0 <= high]))
+            sums, psums = np.array([[sv], [sa], [svv], [sva]]), np.array([[sq], [sqq], [sqv], [sqa], [saa]])
+            b0, b1 = _solve(np.array([n]), sums, psums, np.array([centre is not None and low <= 0.0 <= high]))
         return float(b0[0]) - float(b1[0]) * ref, float(b1[0])
 
     def _offset(self, b: int, centre: int | None) -> float:
@@ -357,30 +359,38 @@ class FieldSums:
 #: The least share of a position's spread in a bin that the control leaves unexplained for the
 #: position term to be fitted (a variance inflation of at most 100); below it, the line in ``u``.
 MIN_FREE_POSITION = 0.01
+#: The least squared t-statistic of the position term's coefficient for it to be kept (|t| >= 2,
+#: about the 5% level): where the accelerations are noisy and the position's own effect across the
+#: bin small beside the noise, the term would only add variance to the control's slope.
+MIN_POSITION_T2 = 4.0
 
 
 def _solve(n: np.ndarray, sums: np.ndarray, psums: np.ndarray, inside: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``(b0, b1)`` of ``a ~ b0 + b1 d + b2 q`` from the sums (``b0`` at ``d = q = 0``), elementwise.
 
-    ``sums`` holds the rows ``d, a, d^2, d a`` and ``psums`` the rows ``q, q^2, q d, q a``
+    ``sums`` holds the rows ``d, a, d^2, d a`` and ``psums`` the rows ``q, q^2, q d, q a, a^2``
     (:class:`FieldSums`), ``n`` the counts.
 
     With no spread in ``d``: the mean acceleration and no slope. Where ``q = 0`` is not ``inside``
-    the samples' positions, or ``q`` has no spread of its own (none, or all of it explained by
-    ``d``): the line in ``d`` alone.
+    the samples' positions, ``q`` has no spread of its own (none, or all of it explained by
+    ``d``), or the position term is not significant (:data:`MIN_POSITION_T2`): the line in ``d``
+    alone.
     """
     sv, sa, svv, sva = sums
-    sq, sqq, sqv, sqa = psums
+    sq, sqq, sqv, sqa, saa = psums
     cvv = svv - sv * sv / n
     cva = sva - sv * sa / n
     cqq = sqq - sq * sq / n
     cqv = sqv - sq * sv / n
     cqa = sqa - sq * sa / n
     det = cvv * cqq - cqv * cqv
-    free = inside & (cqq > 0) & (det > MIN_FREE_POSITION * cvv * cqq)
-    slope2 = cva / cvv
     slope3 = (cva * cqq - cqa * cqv) / det
-    gradient = np.where(free, (cqa * cvv - cva * cqv) / det, 0.0)
+    gradient3 = (cqa * cvv - cva * cqv) / det
+    residual = np.maximum(saa - sa * sa / n - slope3 * cva - gradient3 * cqa, 0.0) / (n - 3)  # its variance
+    t2 = gradient3 * gradient3 * det / (residual * cvv)  # (b2 / its standard error)^2; inf on exact data
+    free = inside & (n > 3) & (cqq > 0) & (det > MIN_FREE_POSITION * cvv * cqq) & (t2 >= MIN_POSITION_T2)
+    slope2 = cva / cvv
+    gradient = np.where(free, gradient3, 0.0)
     slope = np.where(free, slope3, slope2)
     b0 = (sa - slope * sv - gradient * sq) / n
     flat = ~(cvv > 0)  # no spread left in the control: the mean and no slope

@@ -164,3 +164,25 @@ def test_a_position_the_control_explains_falls_back_to_the_line_in_the_control()
     field = AccelerationField.fit(theta, acc, u, (-2.0, 2.0), period=2 * math.pi)
     np.testing.assert_allclose(field.b1, 3.0, atol=1e-6)
     np.testing.assert_allclose(field.b0, 1.0, atol=1e-6)
+
+
+def test_the_position_term_is_left_out_where_noise_hides_the_position_s_effect():
+    """Where the acceleration's change across a bin is small beside its noise, the position term is not
+    significant and the line in ``u`` alone stands (it would only add variance to the slope); with the
+    same samples noise-free it is fitted."""
+    rng = np.random.default_rng(13)
+    theta = rng.uniform(-math.pi, math.pi, 3000)
+    u = rng.uniform(-2, 2, 3000)
+    clean = 0.01 * theta + 3 * u  # a gradient of 0.01 per rad: 0.002 across a bin
+    noisy = clean + rng.normal(0, 1.0, 3000)
+    sums = FieldSums.brought_up(None, theta, noisy, u, (-2.0, 2.0), 2 * math.pi)
+    field = sums.field()
+    alone = 0
+    for b in range(field.bins):  # a bin's line in u alone, but where chance makes the term significant (5%)
+        inside = np.floor((theta + math.pi) / field.bin_width).astype(int) % field.bins == b
+        line = np.polyfit(u[inside], noisy[inside], 1)
+        alone += field.b1[b] == pytest.approx(line[0], rel=1e-9)
+    assert alone >= 0.85 * field.bins
+    exact = FieldSums.brought_up(None, theta, clean, u, (-2.0, 2.0), 2 * math.pi).field()
+    k = exact.bin_of(1.0)
+    assert exact.b0[k] == pytest.approx(0.01 * (exact.low + (k + 0.5) * exact.bin_width), abs=1e-9)
