@@ -208,7 +208,7 @@ class Learner:
             used_preferred = preferred is not None
             if execution.hold == "smooth" and not self._hold_supported():
                 execution = replace(execution, hold="bang-bang")  # the full-scale hold teaches the field first
-            explore_at = None if used_preferred else repeated_failure(  # trapped: explore where the plans fail
+            explore_at = repeated_failure(  # trapped: explore where the plans fail
                 self.traces, [s.balanced for s in self.summaries], self.settings.explore_after)
             trace = PlannedEpisode(
                 self.task, self.space, self.model, self._plans_source(), self.executor(),
@@ -219,6 +219,7 @@ class Learner:
         if isinstance(self.plant, EstimatingPlant):  # the raw readings beside the estimates
             trace.readings = np.array(self.plant.readings[: len(trace.observations)])
         self._feedback(trace)
+        succeeded = bool(self.task.success(trace.measured, trace.terminated))
         if trace.kind == "planned":  # run on another plant's fields (no sample here yet): no trial of a switch
             self.memory.after_episode(trace, used_preferred and self.samples is not None, self.space, self.task.domain)
         if self.episode >= self.experiment_episodes:
@@ -227,15 +228,9 @@ class Learner:
                 self.experiment_episodes += 1
         self._update_preferred()
         summary = EpisodeSummary(
-            episode=self.episode,
-            kind=trace.kind,
-            reward=self.task.episode_reward(trace.rewards, trace.terminated),
-            balanced=bool(self.task.success(trace.measured, trace.terminated)),
-            plans=[asdict(p) for p in trace.plans],
-            failures=list(trace.failures),
-            wall_time_s=time.perf_counter() - start,
-            terminated=trace.terminated,
-            steps=len(trace.rewards),
+            episode=self.episode, kind=trace.kind, reward=self.task.episode_reward(trace.rewards, trace.terminated),
+            balanced=succeeded, plans=[asdict(p) for p in trace.plans], failures=list(trace.failures),
+            wall_time_s=time.perf_counter() - start, terminated=trace.terminated, steps=len(trace.rewards),
             gym_return=getattr(self.plant, "episode_return", None),  # a gymnasium plant's own return
             explored_at=trace.explored_at,
         )
@@ -317,6 +312,7 @@ class Learner:
                                  f"reaches a speed limit ({caps}) or the episodes ended at once; raise speed_limit "
                                  "to the plant's real cap")
             self.induction = induce_full(self.samples, settings, self.rng)
+            self.samples = self.induction.samples  # copies left out
             carried = self.model
             if (self.model_check is not None and carried is not None
                     and self.induction.agreement(carried) >= self.model_check):

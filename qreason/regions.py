@@ -230,8 +230,9 @@ class HeldRows:
 
 
 def _row_keys(samples: Samples, settings: InductionSettings) -> list[bytes]:
-    """Each sample's values of the columns induction reads, as bytes (equal for copies only)."""
-    columns = [*input_names(settings), *settings.y]
+    """Each sample's values of the columns induction reads (its group too, where Padé uses groups), as
+    bytes: equal for copies only."""
+    columns = [*input_names(settings), *settings.y, *([settings.groups] if settings.groups is not None else [])]
     rows = np.ascontiguousarray(np.column_stack([np.asarray(samples[n], dtype=float) for n in columns]))
     return [row.tobytes() for row in rows]
 
@@ -330,10 +331,24 @@ def induce_full(
     :param settings: variables and method settings.
     :param rng: the source of the tree's tie-breaking (default: a fixed seed).
     :raises InputError: unknown or constant columns, too few samples, or too few labels.
+
+    A sample that copies an earlier one is left out (:meth:`Induction.new_evidence`).
     """
     validate(samples, settings)
+    samples = _without_copies(samples, settings)
     derivatives, labels, classes = _label(samples, settings)
     return _from_labels(samples, settings, derivatives, labels, classes, rng)
+
+
+def _without_copies(samples: Samples, settings: InductionSettings) -> Samples:
+    """``samples`` without the rows that copy an earlier row (:func:`_row_keys`)."""
+    seen: set[bytes] = set()
+    keep = np.zeros(len(samples), dtype=bool)
+    for i, key in enumerate(_row_keys(samples, settings)):
+        if key not in seen:
+            seen.add(key)
+            keep[i] = True
+    return samples if keep.all() else samples.take(np.flatnonzero(keep))
 
 
 def _from_labels(

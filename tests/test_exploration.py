@@ -87,3 +87,24 @@ def test_exploration_is_counted_in_the_run_folder(tmp_path):
     assert explained.explored == [explained.explored[0]] and explained.explored[0].startswith(
         f"episode 6: {pair[0]} -> {pair[1]} had failed")
     assert "Explored where the plans kept failing:" in explained.text()
+
+
+def test_a_remembered_plan_that_fails_the_same_way_every_episode_is_explored_from_too():
+    """A remembered plan can trap a run as surely as the planner's: seed 215 on the track tunes its
+    switching point to a swing-up that reaches the goal in a state the hold loses, and the same
+    episode then repeats to the bit. Two such episodes in a row and the next explores from where
+    they failed, following the remembered plan until then; after a few explorations the run
+    succeeds again. (Without exploring from the remembered plan it fails every episode to the end.)"""
+    from qreason.description import domain_settings
+
+    task = get_task("cartpole-track")
+    learner = Learner(task, domain_settings(task, LearnerSettings(seed=215)))
+    for _ in range(30):
+        learner.run_episode()
+    summaries = learner.summaries
+    explored = [s.episode for s in summaries if s.explored_at is not None]
+    assert explored and explored[0] > 7
+    first = explored[0] - 1  # its index
+    assert not summaries[first - 1].balanced and not summaries[first - 2].balanced
+    assert summaries[first].plans[0]["candidates"] == 0  # it began on the remembered plan
+    assert all(s.balanced for s in summaries[-3:])

@@ -173,6 +173,8 @@ def test_copies_of_samples_held_are_no_new_evidence():
         repeated = repeated.extend(path)
     assert len(repeated.samples) == len(once.samples) == 1540
     assert [r.constraints for r in repeated.model.regions] == [r.constraints for r in base.model.regions]
+    # induced from scratch, the copies are left out too: the same samples as the chain of extends
+    assert len(induce_full(_pendulum_like(0.0, n=1500, seed=1).concat(path).concat(path), settings).samples) == 1540
     # a copy within the new samples counts once too; the rows that are new are kept in their order
     fresh = _pendulum_like(0.0, n=50, seed=5)
     mixed = Samples({k: np.concatenate([path[k][:10], fresh[k], fresh[k][:5]]) for k in path.names})
