@@ -208,7 +208,7 @@ class Learner:
             used_preferred = preferred is not None
             if execution.hold == "smooth" and not self._hold_supported():
                 execution = replace(execution, hold="bang-bang")  # the full-scale hold teaches the field first
-            explore_at = repeated_failure(  # trapped: explore where the plans fail
+            explore_at = None if used_preferred and not self.memory.tuned else repeated_failure(  # trapped: explore
                 self.traces, [s.balanced for s in self.summaries], self.settings.explore_after)
             trace = PlannedEpisode(
                 self.task, self.space, self.model, self._plans_source(), self.executor(),

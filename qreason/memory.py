@@ -84,6 +84,12 @@ class PlanMemory:
             self._preferred_key = (self.remembered, space)
         return self.preferred
 
+    @property
+    def tuned(self) -> bool:
+        """Whether the remembered plan is in use: its switching point tuned (or none to tune). While it
+        is tuned, its trials fail by design, and a failure is no sign of a trap."""
+        return not self.switches or self.switches[0].tuner.converged
+
     def plan_for_episode(self) -> list[str] | None:
         """The plan the next planned episode follows first (``None``: search), and its switching point set."""
         if self.switches:

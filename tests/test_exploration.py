@@ -104,6 +104,8 @@ def test_a_remembered_plan_that_fails_the_same_way_every_episode_is_explored_fro
     summaries = learner.summaries
     explored = [s.episode for s in summaries if s.explored_at is not None]
     assert explored and explored[0] > 7
+    # not while the switching point is being tuned (its trials fail by design): only once it is in use
+    assert learner.switches and explored[0] > learner.experiment_episodes + learner.switches[0].tuner.tuning_trials
     first = explored[0] - 1  # its index
     assert not summaries[first - 1].balanced and not summaries[first - 2].balanced
     assert summaries[first].plans[0]["candidates"] == 0  # it began on the remembered plan
