@@ -79,31 +79,52 @@ class ChainFilter:
         self.K = P @ self.H.T @ np.linalg.inv(self.H @ P @ self.H.T + R)
         self.low, self.span = low, span
         self.circular = circular and span is not None
-        self.x = np.zeros(3)
+        self._dt, self._half_dt2 = dt, dt * dt / 2
+        self._k = [tuple(float(v) for v in self.K[:, m]) for m in range(len(noises))]  # K's columns
+        self._x = (0.0, 0.0, 0.0)
         self.last = 0.0  # the last position reading
 
     def reset(self, reading: Sequence[float]) -> np.ndarray:
         """Start from a reading (position, and velocity where read), at rest in acceleration."""
-        self.x = np.array([reading[0], reading[1] if len(reading) > 1 else 0.0, 0.0])
+        self._x = (float(reading[0]), float(reading[1]) if len(reading) > 1 else 0.0, 0.0)
         self.last = float(reading[0])
-        return self.x.copy()
+        return self.x
 
     def update(self, reading: Sequence[float]) -> np.ndarray:
         """One control period on, one reading in: the estimate."""
-        x = self.F @ self.x
-        z = np.asarray(reading, dtype=float)
+        return np.array(self.update_values(reading))
+
+    def update_values(self, reading: Sequence[float]) -> tuple[float, float, float]:
+        """:meth:`update` on plain floats (the control loop's path: the 3x3 products written out,
+        a few microseconds a step where numpy's small-array calls cost about ten)."""
+        x0, x1, x2 = self._x
+        dt, half_dt2 = self._dt, self._half_dt2
+        p0 = x0 + dt * x1 + half_dt2 * x2  # the constant-acceleration prediction, F x
+        p1 = x1 + dt * x2
+        z0 = float(reading[0])
         span, low = self.span, self.low
-        if span is not None and not self.circular and abs(z[0] - self.last) > span / 2:
+        if span is not None and not self.circular and abs(z0 - self.last) > span / 2:
             self.circular = True  # one reading to the next across more than half the range: it wraps
-        y = z - self.H @ x
+        y0 = z0 - p0
         if self.circular and span is not None:  # the innovation the short way round
-            y[0] = (y[0] + span / 2) % span - span / 2
-        self.last = float(z[0])
-        x = x + self.K @ y
+            y0 = (y0 + span / 2) % span - span / 2
+        self.last = z0
+        k = self._k
+        if len(k) == 2:  # the velocity read too
+            y1 = float(reading[1]) - p1
+            x0, x1, x2 = (p0 + k[0][0] * y0 + k[1][0] * y1, p1 + k[0][1] * y0 + k[1][1] * y1,
+                          x2 + k[0][2] * y0 + k[1][2] * y1)
+        else:
+            x0, x1, x2 = p0 + k[0][0] * y0, p1 + k[0][1] * y0, x2 + k[0][2] * y0
         if span is not None and low is not None:  # back into the range: round a circle, else clipped
-            x[0] = low + (x[0] - low) % span if self.circular else min(max(x[0], low), low + span)
-        self.x = x
-        return x.copy()
+            x0 = low + (x0 - low) % span if self.circular else min(max(x0, low), low + span)
+        self._x = (x0, x1, x2)
+        return self._x
+
+    @property
+    def x(self) -> np.ndarray:
+        """The estimate ``(position, velocity, acceleration)``."""
+        return np.array(self._x)
 
 
 class StateEstimator:
@@ -144,23 +165,26 @@ class StateEstimator:
                                         chain.period is not None)))
         return cls(domain.names, filters)
 
-    def _apply(self, reading: np.ndarray, step: Any) -> np.ndarray:
+    def reset(self, reading: np.ndarray) -> np.ndarray:
+        """The estimate of an episode's first reading."""
         out = np.array(reading, dtype=float)
         for i, j, f in self.filters:
-            part = [out[i]] + ([out[j]] if j is not None else [])
-            x = step(f, part)
+            x = f.reset([out[i]] + ([out[j]] if j is not None else []))
             out[i] = x[0]
             if j is not None:
                 out[j] = x[1]
         return out
 
-    def reset(self, reading: np.ndarray) -> np.ndarray:
-        """The estimate of an episode's first reading."""
-        return self._apply(reading, lambda f, part: f.reset(part))
-
     def update(self, reading: np.ndarray) -> np.ndarray:
         """The estimate after one more control period."""
-        return self._apply(reading, lambda f, part: f.update(part))
+        out = np.array(reading, dtype=float)
+        values = out.tolist()
+        for i, j, f in self.filters:
+            x = f.update_values((values[i], values[j]) if j is not None else (values[i],))
+            out[i] = x[0]
+            if j is not None:
+                out[j] = x[1]
+        return out
 
 
 class EstimatingPlant:

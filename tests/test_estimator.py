@@ -143,3 +143,21 @@ def test_a_wild_prediction_does_not_make_a_bounded_position_circular():
         f.update([x])
     f.update([0.95])
     assert not f.circular
+
+
+@pytest.mark.parametrize("velocity_noise", [0.05, None])
+def test_the_written_out_update_is_the_kalman_update_in_matrix_form(velocity_noise):
+    """x <- F x + K (z - H F x): the control loop's float arithmetic against the filter's own matrices."""
+    f = ChainFilter(DT, 0.02, velocity_noise, low=-math.pi, span=2 * math.pi, circular=True)
+    rng = np.random.default_rng(3)
+    m = 2 if velocity_noise is not None else 1
+    x = f.reset(list(rng.normal(0, 0.5, m)))
+    for _ in range(200):
+        z = rng.normal(0, 0.5, m) + (3.0 if rng.random() < 0.1 else 0.0)  # now and then across the wrap
+        prior = f.F @ x
+        y = z - f.H @ prior
+        y[0] = (y[0] + math.pi) % (2 * math.pi) - math.pi
+        expected = prior + f.K @ y
+        expected[0] = -math.pi + (expected[0] + math.pi) % (2 * math.pi)
+        x = f.update(list(z))
+        np.testing.assert_allclose(x, expected, rtol=1e-12, atol=1e-12)
