@@ -157,6 +157,15 @@ def test_speed_is_capped_after_each_step(params):
     assert abs(pole.raw_step(capped, 100.0)[3]) != pytest.approx(params.max_speed_rad_s)
 
 
+def test_a_float_is_wrapped_exactly_as_an_array_is():
+    angles = np.random.default_rng(0).uniform(-40.0, 40.0, 5000)
+    angles = np.concatenate([angles, [math.pi, -math.pi, 3 * math.pi, 0.0, -0.0, 2 * math.pi]])
+    as_array = wrap_angle(angles)
+    as_floats = np.array([wrap_angle(float(a)) for a in angles])
+    assert np.array_equal(as_array, as_floats)  # bit for bit: the float path is a shortcut, not an approximation
+    assert all(-math.pi < w <= math.pi for w in as_floats) and isinstance(wrap_angle(1), float)
+
+
 def test_theta_is_wrapped_to_half_open_interval(params):
     assert wrap_angle(math.pi) == pytest.approx(math.pi)
     assert wrap_angle(-math.pi) == pytest.approx(math.pi)
