@@ -209,13 +209,41 @@ def executed_path(
 ) -> tuple[list[str], list[str]] | None:
     """The loop-free qualitative path of an episode from its start to its first arrival at the goal.
 
+    An arrival by a capture (:attr:`PlanRecord.captured <qreason.records.PlanRecord>`: the goal
+    state passed too fast, inside its hold band, and the hold braked the motion back) is an arrival
+    too: when the episode's first arrival was one, its path is cut before the step that passed and
+    ends in the goal state the plan aimed at. Without that, an episode whose arrival was caught and
+    never came to rest exactly in the goal state (on a short track the hold keeps the pole near
+    the top while the cart is braked) would have no path, and what worked in it would not be kept;
+    or the path would run on to a later arrival, after the hold was lost, with its loops cut out.
+
     :param allow_loops: cut loops out of the path (``False``: an episode that visited a state twice
         on its way has no clean path, ``None``).
     :returns: the states and the qualitative action in force on each step, or ``None`` when the
         episode never reached the goal.
     """
     goals = goal_states(space, domain)
-    steps = abstract_trace(space, trace.observations, domain.dt_s, trace.controls, list(domain.controls))
+    first = next((p for p in trace.plans if p.outcome == "goal"), None)  # the executor's first arrival
+    captured = (first.captured if first is not None and first.captured is not None
+                and first.plan.get("states", [None])[-1] in goals else None)
+    if captured is None:
+        walked = _walk(space, domain, trace.observations, trace.controls, goals, allow_loops)
+        return (walked[0], walked[1]) if walked is not None and walked[2] else None
+    assert first is not None
+    walked = _walk(space, domain, trace.observations[:captured], trace.controls[: captured - 1], goals, allow_loops)
+    if walked is None or not walked[1]:
+        return None
+    states, actions, arrived = walked
+    if arrived:
+        return states, actions
+    return states + [first.plan["states"][-1]], actions + [actions[-1]]  # caught, as it was pushing
+
+
+def _walk(space: StateSpace, domain: Domain, observations: np.ndarray, controls: np.ndarray,
+          goals: frozenset[str], allow_loops: bool) -> tuple[list[str], list[str], bool] | None:
+    """The loop-free path of these steps up to their first goal state (or their end), its actions, and
+    whether it arrived; ``None`` when they have no step, or loop where no loop is allowed."""
+    steps = abstract_trace(space, observations, domain.dt_s, controls, list(domain.controls))
     if not steps:
         return None
     states: list[str] = [steps[0][0]]
@@ -230,5 +258,5 @@ def executed_path(
             states.append(dst)
             actions.append(str(action))
         if dst in goals:
-            return states, actions
-    return None
+            return states, actions, True
+    return states, actions, False

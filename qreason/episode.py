@@ -239,6 +239,8 @@ class PlannedEpisode:
               and self.space.moved_on(plan.states[self.idx], state)):
             # passed the goal state (too fast) but inside its hold band: reached; the hold brakes it back
             self._reached_goal(len(plan.states) - 1)
+            assert self.record is not None
+            self.record.captured = t + 1
         else:
             self._fail("failed", state, nxt)
             self._after_failure(state, t + 1)

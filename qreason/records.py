@@ -243,6 +243,9 @@ class PlanRecord:
     :param candidates: how many plans it was chosen from (0: a remembered plan, not a search).
     :param failed_into: the state the system went to instead, when a step failed.
     :param failed_values: the numeric state (one value per variable) when the failure was seen.
+    :param captured: where the goal was reached by a capture, the observation index of the step that
+        passed the goal state inside its hold band (too fast to stop in it; the hold braked it back);
+        ``None``: the goal state itself was entered, or the goal was not reached.
     """
 
     step: int
@@ -253,6 +256,7 @@ class PlanRecord:
     candidates: int = 0
     failed_into: str | None = None
     failed_values: list[float] | None = None
+    captured: int | None = None
 
 
 @dataclass

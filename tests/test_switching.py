@@ -321,3 +321,46 @@ def test_the_bottom_landmark_approached_from_the_other_side_of_the_wrap():
     assert sw is not None
     assert (sw.turn, sw.far_end) == pytest.approx((math.radians(179.5), math.radians(90.0)))
     assert all(math.radians(90.0) < sw.at(u) < math.pi for u in (sw.tuner.low, sw.tuner.value, sw.tuner.bad))
+
+
+def test_an_arrival_caught_in_the_hold_band_is_an_arrival_of_the_executed_path(discovered):
+    """A swing that passes the goal state too fast inside its hold band (a capture) arrived: its path
+    ends in the goal the plan aimed at, cut before the step that passed; without the capture it
+    never entered the goal state, and there is no path."""
+    from dataclasses import replace
+
+    from qreason.abstraction import executed_path
+    from qreason.goal import goal_states
+
+    space, domain = discovered.space, discovered.task.domain
+    (goal,) = goal_states(space, domain)
+    t = np.arange(40) * domain.dt_s
+    theta = -0.6 + 1.5 * t  # rising at 1.5 rad/s through the top, never stopping there
+    observations = np.stack([theta, np.full_like(theta, 1.5)], axis=1)
+    controls = np.full((len(t) - 1, 1), 100.0)
+    passed = int(np.argmax(theta > 0))  # the first observation past the top
+    aimed = {"states": [space.locate(observations[0]).name, goal], "actions": [], "assumed": []}
+    record = PlanRecord(0, aimed, "goal", captured=passed)
+    trace = discovered.traces[-1]
+    caught = replace(trace, observations=observations, controls=controls, plans=[record], failures=[])
+    states, actions = executed_path(space, domain, caught, allow_loops=False)
+    assert states[-1] == goal and states[-2] == space.locate(observations[passed - 1]).name
+    assert len(actions) == len(states) - 1 and actions[-1] == actions[-2]
+    assert all(s != goal for s in states[:-1])
+    uncaught = replace(caught, plans=[replace(record, captured=None)])
+    assert executed_path(space, domain, uncaught) is None
+
+
+def test_on_a_short_track_a_caught_arrival_discovers_the_switching_landmark():
+    """On the +-1 m track the first planned swing-ups are caught in the hold band and never rest
+    exactly at the top (the cart is braked short of the wall meanwhile): the capture is what lets
+    the switching landmark be discovered there, and the tuned swing-up then succeeds."""
+    from qreason.description import domain_settings
+
+    task = get_task("cartpole-track-short")
+    learner = Learner(task, domain_settings(task, LearnerSettings(seed=100)))
+    for _ in range(10):
+        learner.run_episode()
+    assert learner.switches and learner.memory.remembered is not None
+    assert any(p["captured"] is not None for s in learner.summaries for p in s.plans)
+    assert any(s.balanced for s in learner.summaries[6:])
