@@ -21,6 +21,7 @@ the control's limits; elsewhere (a fast arrival) the qualitative action at full 
 from __future__ import annotations
 
 import logging
+import math
 from collections.abc import Iterable, Sequence
 from typing import Protocol
 
@@ -342,8 +343,9 @@ class PlannedEpisode:
             names = [c.name for c in controls]
             if ahead is not obs:  # the plan's steps act on the observation itself
                 values = dict(zip(self.names, obs.tolist(), strict=True))
+            left_s = math.inf if self.plan is None else (self.stuck_steps - t + self.entered) * task.domain.dt_s
             decision = self.executor.decide(values, goal, _constraint_signs(self.model, values),
-                                            dict(zip(names, self.u.tolist(), strict=True)))
+                                            dict(zip(names, self.u.tolist(), strict=True)), left_s)
             self.u = np.array([decision.controls[name] for name in names])
         else:
             self.random_left -= 1

@@ -277,12 +277,15 @@ class Executor:
         goal: StepGoal,
         constraint_signs: Mapping[tuple[str, str], int],
         current_controls: Mapping[str, float],
+        time_left_s: float = math.inf,
     ) -> Decision:
         """Choose the qualitative action of highest priority and translate it into controls.
 
         :param values: the numeric state (every chain's position and velocity).
         :param constraint_signs: ``(acceleration, control) -> +1/-1`` of the current region.
         :param current_controls: the control values now in force.
+        :param time_left_s: the time the plan step has left before it counts as stuck: a control
+            that costs effort is not scaled down so far that the step would take longer.
         """
         terms = self.terms(values, goal)
         key = tuple(sorted(constraint_signs.items()))
@@ -297,7 +300,7 @@ class Executor:
             for name, tr in self.controls.items()
         }
         if any(tr.least and action.direction(name) for name, tr in self.controls.items()):
-            share = self.least_share(values, goal)
+            share = self.least_share(values, goal, time_left_s)
             if share < 1.0:  # the least share: the same action towards limits scaled about 0 (rate limits kept)
                 controls = {name: (tr.toward(current_controls.get(name, 0.0), action.direction(name), share)
                                    if tr.least else u) for (name, tr), u in zip(self.controls.items(),
@@ -319,18 +322,21 @@ class Executor:
             worst = max(worst, time_to_velocity(field_, values[chain.position], values[name], target))
         return worst
 
-    def least_share(self, values: Mapping[str, float], goal: StepGoal) -> float:
+    def least_share(self, values: Mapping[str, float], goal: StepGoal, time_left_s: float = math.inf) -> float:
         """The least share of the controls' range (in tenths) that keeps the plan step on time.
 
         On time: the field's estimate of the step's time (:meth:`step_time`) at that share is at
-        most :data:`EFFORT_SLOWDOWN` times the estimate at full scale. A step out of reach even at
-        full scale (a swing that must turn first) gets the full range.
+        most :data:`EFFORT_SLOWDOWN` times the estimate at full scale, and within ``time_left_s``
+        (the step would count as stuck after that: a car crawling up to the flag at 0.7 of its
+        force is still on its way when the stuck limit ends the step). A step out of reach even
+        at full scale (a swing that must turn first), or not in time even then, gets the full range.
         """
         full = self.step_time(values, goal)
-        if not math.isfinite(full):
+        if not math.isfinite(full) or full >= time_left_s:
             return 1.0
+        allowed = min(EFFORT_SLOWDOWN * full, time_left_s)
         for tenths in range(1, 10):
-            if self.step_time(values, goal, tenths / 10) <= EFFORT_SLOWDOWN * full:
+            if self.step_time(values, goal, tenths / 10) <= allowed:
                 return tenths / 10
         return 1.0
 

@@ -209,6 +209,24 @@ def test_a_control_that_costs_effort_is_scaled_to_the_least_share_that_keeps_the
     assert share == 0.1 or least.step_time(state, goal, round(share - 0.1, 1)) > EFFORT_SLOWDOWN * t_full
 
 
+def test_the_least_share_keeps_the_step_within_the_time_it_has_left_before_it_counts_as_stuck():
+    def accel(x, u):
+        return 2.0 * u
+
+    least = Executor([Chain("x", "v", "a")], {"u": ControlTranslation(-1.0, 1.0, least=True)},
+                     {"x": _field(accel)}, {"v": 3.0})
+    goal, state = StepGoal(positions={"x": (5.0, +1)}), {"x": 0.0, "v": 0.0}
+    relaxed = least.least_share(state, goal)
+    t_full = least.step_time(state, goal)
+    assert relaxed < 1.0 and least.least_share(state, goal, math.inf) == relaxed
+    left = 0.5 * (t_full + least.step_time(state, goal, relaxed))  # less than the relaxed share needs
+    pressed = least.least_share(state, goal, left)
+    assert relaxed < pressed and least.step_time(state, goal, pressed) <= left
+    assert least.least_share(state, goal, 0.9 * t_full) == 1.0  # late even at full scale: all of it
+    decided = least.decide(state, goal, {("a", "u"): 1}, {"u": 0.0}, time_left_s=0.9 * t_full)
+    assert decided.controls["u"] == 1.0
+
+
 def test_a_step_out_of_reach_gets_the_full_control_even_when_it_costs():
     def accel(x, u):  # gravity beats full force beyond x = 1: a hill the control cannot climb from rest
         return 1.0 * u - 2.0 * np.clip(x, 0.0, None)

@@ -155,7 +155,7 @@ def test_a_step_failing_again_and_again_in_one_episode_makes_it_explore():
             return [Plan((PlanStep(init, "0.5..1/neg", "u:dec"),))]
 
     class Push:
-        def decide(self, values, goal, signs, controls):
+        def decide(self, values, goal, signs, controls, time_left_s=None):
             from types import SimpleNamespace
 
             return SimpleNamespace(controls={"u": -2.0})
@@ -184,6 +184,16 @@ def test_mountaincar_spends_less_than_full_force_where_less_keeps_the_step_on_ti
     forces = np.abs(np.concatenate([t.controls[:, 0] for t in planned]))
     assert np.mean(forces < 0.95) > 0.2  # a good part of the way at a fraction of the limit
     assert all(s.balanced for s in learner.summaries if s.kind == "planned")
+
+
+def test_a_step_under_reduced_force_is_pressed_before_it_counts_as_stuck():
+    """The least force is chosen within the time the step has left before it counts as stuck. Before,
+    seed 418's second planned episode crawled up the hill at a fraction of the force and the step was
+    ended as stuck short of the flag (in the benchmark it then explored and never reached it: -91.6)."""
+    learner = _learn(get_task("mountaincar"), 5, seed=418)
+    second = learner.summaries[4]
+    assert second.kind == "planned" and second.balanced
+    assert all(p["outcome"] != "stuck" for s in learner.summaries for p in s.plans)
 
 
 def test_explore_repeats_is_off_unless_the_domain_or_the_command_line_sets_it(tmp_path, capsys):

@@ -136,7 +136,7 @@ class _Planner:
 
 
 class _Executor:
-    def decide(self, values, goal, signs, controls):
+    def decide(self, values, goal, signs, controls, time_left_s=None):
         from types import SimpleNamespace
 
         return SimpleNamespace(controls={"u": 0.0})

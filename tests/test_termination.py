@@ -142,7 +142,7 @@ def test_a_planned_episode_stops_where_the_plant_ends_it():
             return [Plan(steps)]
 
     class FullPush:
-        def decide(self, values, goal, signs, controls):
+        def decide(self, values, goal, signs, controls, time_left_s=None):
             from types import SimpleNamespace
 
             return SimpleNamespace(controls={"u": 4.0})  # never brakes: off the track after about 0.7 s
@@ -189,7 +189,7 @@ def test_an_episode_held_from_its_start_to_its_end_abstracts_none_of_its_steps()
             raise AssertionError("an episode begun in the hold band plans nothing")
 
     class FullPush:
-        def decide(self, values, goal, signs, controls):
+        def decide(self, values, goal, signs, controls, time_left_s=None):
             from types import SimpleNamespace
 
             return SimpleNamespace(controls={"u": 4.0})
