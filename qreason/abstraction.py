@@ -231,22 +231,22 @@ def executed_path(
         return (walked[0], walked[1]) if walked is not None and walked[2] else None
     assert first is not None
     walked = _walk(space, domain, trace.observations[:captured], trace.controls[: captured - 1], goals, allow_loops)
-    if walked is None or not walked[1]:
+    if walked is None:
         return None
     states, actions, arrived = walked
     if arrived:
         return states, actions
-    return states + [first.plan["states"][-1]], actions + [actions[-1]]  # caught, as it was pushing
+    passing = trace.controls[captured - 1]  # the step that passed the goal state: caught, as it went
+    action = Action(tuple((c.name, c.direction(float(u))) for c, u in zip(domain.controls, passing, strict=True)))
+    return states + [first.plan["states"][-1]], actions + [str(action)]
 
 
 def _walk(space: StateSpace, domain: Domain, observations: np.ndarray, controls: np.ndarray,
           goals: frozenset[str], allow_loops: bool) -> tuple[list[str], list[str], bool] | None:
     """The loop-free path of these steps up to their first goal state (or their end), its actions, and
-    whether it arrived; ``None`` when they have no step, or loop where no loop is allowed."""
-    steps = abstract_trace(space, observations, domain.dt_s, controls, list(domain.controls))
-    if not steps:
-        return None
-    states: list[str] = [steps[0][0]]
+    whether it arrived; ``None`` when they loop where no loop is allowed."""
+    steps = abstract_trace(space, observations, domain.dt_s, controls, list(domain.controls)) if len(controls) else []
+    states: list[str] = [steps[0][0] if steps else space.locate(np.asarray(observations[0], dtype=float)).name]
     actions: list[str] = []
     for _, dst, action in steps:
         if dst in states:  # a loop: cut back to the first visit

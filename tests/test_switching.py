@@ -349,6 +349,16 @@ def test_an_arrival_caught_in_the_hold_band_is_an_arrival_of_the_executed_path(d
     assert all(s != goal for s in states[:-1])
     uncaught = replace(caught, plans=[replace(record, captured=None)])
     assert executed_path(space, domain, uncaught) is None
+    # the action of the path's last step is the one applied in the step that passed (braking here)
+    braked = controls.copy()
+    braked[passed - 1] = -100.0
+    _, braked_actions = executed_path(space, domain, replace(caught, controls=braked))
+    assert braked_actions[-1] != actions[-1] and braked_actions[:-1] == actions[:-1]
+    # passed on the very first step: the path is the start and the goal
+    first = PlanRecord(0, aimed, "goal", captured=1)
+    at_once = replace(caught, observations=observations[passed - 1:], controls=controls[passed - 1:], plans=[first])
+    assert executed_path(space, domain, at_once) == ([space.locate(observations[passed - 1]).name, goal],
+                                                       [actions[-1]])
 
 
 def test_on_a_short_track_a_caught_arrival_discovers_the_switching_landmark():
