@@ -165,26 +165,25 @@ class StateEstimator:
                                         chain.period is not None)))
         return cls(domain.names, filters)
 
-    def reset(self, reading: np.ndarray) -> np.ndarray:
-        """The estimate of an episode's first reading."""
+    def _apply(self, reading: np.ndarray, step: Any) -> np.ndarray:
+        """``reading`` with every chain's position (and velocity, where read) replaced by ``step(filter,
+        its readings as floats)``."""
         out = np.array(reading, dtype=float)
+        values = out.tolist()
         for i, j, f in self.filters:
-            x = f.reset([out[i]] + ([out[j]] if j is not None else []))
+            x = step(f, (values[i], values[j]) if j is not None else (values[i],))
             out[i] = x[0]
             if j is not None:
                 out[j] = x[1]
         return out
 
+    def reset(self, reading: np.ndarray) -> np.ndarray:
+        """The estimate of an episode's first reading."""
+        return self._apply(reading, ChainFilter.reset)
+
     def update(self, reading: np.ndarray) -> np.ndarray:
         """The estimate after one more control period."""
-        out = np.array(reading, dtype=float)
-        values = out.tolist()
-        for i, j, f in self.filters:
-            x = f.update_values((values[i], values[j]) if j is not None else (values[i],))
-            out[i] = x[0]
-            if j is not None:
-                out[j] = x[1]
-        return out
+        return self._apply(reading, ChainFilter.update_values)
 
 
 class EstimatingPlant:

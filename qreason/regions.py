@@ -143,11 +143,7 @@ class Induction:
         held = self.held
         if held is None or held.n != len(self.samples):  # none yet, or moved on by a later extend of these
             held = HeldRows(set(_row_keys(self.samples, self.settings)), len(self.samples))
-        keep = np.zeros(len(more), dtype=bool)
-        for i, key in enumerate(_row_keys(more, self.settings)):
-            if key not in held.keys:
-                held.keys.add(key)
-                keep[i] = True
+        keep = _unseen(_row_keys(more, self.settings), held.keys)
         held.n = len(self.samples) + int(keep.sum())  # now the rows of the extended samples
         self.held = held
         return more if keep.all() else more.take(np.flatnonzero(keep))
@@ -235,6 +231,16 @@ def _row_keys(samples: Samples, settings: InductionSettings) -> list[bytes]:
     columns = [*input_names(settings), *settings.y, *([settings.groups] if settings.groups is not None else [])]
     rows = np.ascontiguousarray(np.column_stack([np.asarray(samples[n], dtype=float) for n in columns]))
     return [row.tobytes() for row in rows]
+
+
+def _unseen(keys: list[bytes], seen: set[bytes]) -> np.ndarray:
+    """Which of ``keys`` are in ``seen`` neither before nor earlier in ``keys``; adds them to ``seen``."""
+    keep = np.zeros(len(keys), dtype=bool)
+    for i, key in enumerate(keys):
+        if key not in seen:
+            seen.add(key)
+            keep[i] = True
+    return keep
 
 
 def _agreement(model: QualitativeModel, samples: Samples, labels: np.ndarray,
@@ -342,12 +348,7 @@ def induce_full(
 
 def _without_copies(samples: Samples, settings: InductionSettings) -> Samples:
     """``samples`` without the rows that copy an earlier row (:func:`_row_keys`)."""
-    seen: set[bytes] = set()
-    keep = np.zeros(len(samples), dtype=bool)
-    for i, key in enumerate(_row_keys(samples, settings)):
-        if key not in seen:
-            seen.add(key)
-            keep[i] = True
+    keep = _unseen(_row_keys(samples, settings), set())
     return samples if keep.all() else samples.take(np.flatnonzero(keep))
 
 
