@@ -20,6 +20,8 @@ Variants:
 * ``qreason-informed``: the default with one informed experiment (``--experiments informed``:
   pumping, see ``qreason.experiment.Pump``; more while a boundary is unsupported), and
   ``qreason-informed-noise20`` the same under 20 N force noise (margin 0.05);
+* ``qreason-swing``: the default with ``swing_by_field`` (``qreason.swingway``, Pendulum-v1's),
+  which the cart-pole does not use;
 * ``qreason-noise20``: the default with 20 N Gaussian force noise and a 0.05 switching margin
   (``--plant force_noise_n=20 --switch-margin 0.05``); ``qreason-plain-noise20`` without landmarks;
 * the imperfections of a real rig (issue 15), each alone and all at once: ``qreason-sensor``
@@ -53,6 +55,8 @@ from dataclasses import replace
 
 VARIANTS = {
     "qreason": {"transitions": "hypotheses", "plan_choice": "shortest", "landmarks": True},
+    "qreason-swing": {"transitions": "hypotheses", "plan_choice": "shortest", "landmarks": True,
+                      "swing_by_field": True},
     "qreason-bangbang": {"transitions": "hypotheses", "plan_choice": "shortest", "landmarks": True,
                          "hold": "bang-bang"},
     "qreason-plain": {"transitions": "hypotheses", "plan_choice": "shortest", "landmarks": False},
@@ -115,7 +119,8 @@ def one_run(variant: str, seed: int, episodes: int) -> dict:
                                experiments=cfg.get("experiments", "random"))
     settings = replace(settings, execution=replace(settings.execution, plan_choice=cfg["plan_choice"],
                                                    hold=cfg.get("hold", "smooth"),
-                                                   delay_steps=cfg.get("delay_steps", 0)))
+                                                   delay_steps=cfg.get("delay_steps", 0),
+                                                   swing_by_field=cfg.get("swing_by_field", False)))
     plant = cfg.get("plant")
     learner = Learner(get_task("cartpole", plant), settings)
     start = time.process_time()

@@ -18,10 +18,10 @@ from qreason.domain import ControlVariable, Domain
 from qreason.errors import InputError
 from qreason.goal import goal_states
 from qreason.records import EpisodeTrace
-from qreason.statespace import StateSpace, as_trace
+from qreason.statespace import QualitativeState, StateSpace, as_trace
 from qreason.transitions import Action
 
-__all__ = ["abstract_trace", "abstract_traces", "executed_path"]
+__all__ = ["abstract_trace", "abstract_traces", "executed_path", "states_passed"]
 
 log = logging.getLogger(__name__)
 
@@ -86,6 +86,17 @@ def abstract_trace(
     :param max_substeps: the most sub-steps tried.
     """
     return abstract_traces(space, [(trace, dt_s, controls)], control_vars, substeps, max_substeps)[0]
+
+
+def states_passed(space: StateSpace, obs: np.ndarray, nxt: np.ndarray, here: QualitativeState,
+                  there: QualitativeState, dt_s: float) -> list[str]:
+    """The states passed from the observation ``obs`` (in ``here``) to ``nxt`` (in ``there``) in one
+    control step: ``there`` itself where it neighbours ``here``, else the states a landmark skipped
+    within the step lies between (interpolated, :func:`abstract_trace`)."""
+    if space.adjacent(here, there):
+        return [there.name]
+    passed = [dst for _, dst, _ in abstract_trace(space, np.vstack([obs, nxt]), dt_s)]
+    return passed or [there.name]
 
 
 def abstract_traces(

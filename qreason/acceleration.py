@@ -138,6 +138,18 @@ class AccelerationField:
             i, j = min(max(k, 0), n - 1), min(max(k + 1, 0), n - 1)
         return ((1 - w) * self.b0[i] + w * self.b0[j], (1 - w) * self.b1[i] + w * self.b1[j])
 
+    def refined(self, factor: int) -> AccelerationField:
+        """The field on ``factor`` times finer bins, each with the :meth:`smooth_line` at its centre:
+        the lines vary continuously, so a reachable acceleration that changes sign inside a bin
+        (a pendulum's torque just holding against gravity) does so near where it does."""
+        if factor <= 1:
+            return self
+        width = self.bin_width / factor
+        lines = [self.smooth_line(self.low + (k + 0.5) * width) for k in range(self.bins * factor)]
+        return AccelerationField(self.low, width, tuple(b0 for b0, _ in lines), tuple(b1 for _, b1 in lines),
+                                 tuple(c for c in self.counts for _ in range(factor)), self.u_low, self.u_high,
+                                 self.period)
+
     def control_for(self, position: float, acceleration: float) -> float:
         """The control that gives ``acceleration`` at ``position``, clipped to the control's range."""
         b0, b1 = self.line(position)

@@ -14,6 +14,8 @@ band, when a new plan is made (the paper's Figure 4). The hold is smooth by defa
 (``ExecutionSettings.hold``, :meth:`~qreason.executor.Executor.hold`): the least control the
 acceleration field says brings position and speed to the goal together, where that lies within
 the control's limits; elsewhere (a fast arrival) the qualitative action at full scale brakes.
+On the goal's circular positions the field may also say which way round a swing goes and when it
+turns (``ExecutionSettings.swing_by_field``, :mod:`qreason.swingway`).
 
 >>> # trace = PlannedEpisode(task, space, model, planner, executor, ExecutionSettings(), rng).run()
 """
@@ -27,18 +29,19 @@ from typing import Protocol
 
 import numpy as np
 
-from qreason.abstraction import abstract_trace
+from qreason.abstraction import states_passed
 from qreason.delay import DelayPredictor
 from qreason.errors import InputError, NoPlanError
 from qreason.executor import Executor, StepGoal
-from qreason.goal import goal_states, in_region
+from qreason.exploration import random_control
+from qreason.goal import goal_states, in_band, in_region
 from qreason.guard import Guard
 from qreason.linearhold import LinearHold
 from qreason.model import QualitativeModel
 from qreason.plans import Chooser, Plan, PlanStep, choose_by
 from qreason.records import EpisodeTrace, ExecutionSettings, Goal, Pair, PlanRecord
-from qreason.samples import wrap_float
 from qreason.statespace import QualitativeState, StateSpace
+from qreason.swingway import SwingWay
 from qreason.targets import creeping_transitions, goal_hold, region_goal, step_goal
 from qreason.task import Plant, Task, terminated, true_observation
 
@@ -117,6 +120,8 @@ class PlannedEpisode:
         self.hold_band = [(self.names.index(n), domain.goal[n], limit, space.period_of(n))
                           for n, limit in task.hold_exit.items()]  # (column, goal, limit, period or 0)
         self.creeping = creeping_transitions(space) if settings.bar_creeping else set()
+        self.way = SwingWay(space, executor, self.hold) if settings.swing_by_field else None
+        self.turned_in: str | None = None  # where the swing was turned since the goal was last reached
         assert settings.stuck_s is not None
         self.stuck_steps = max(1, int(round(settings.stuck_s / domain.dt_s)))
         self.goals: dict[Pair, StepGoal] = {}
@@ -133,6 +138,7 @@ class PlannedEpisode:
         self.exploring = False  # random controls from where the plans fail, until the goal
         self.barred: set[Pair] = set()
         self.t, self.obs, self.u = 0, np.empty(0), np.empty(0)  # set by start()
+        self.now = self.obs  # the latest observation (the next one, while observe() takes it)
         self.here: QualitativeState | None = None
         self.current = ""
         steps, k, m = task.episode_steps, len(self.names), len(domain.controls)
@@ -155,8 +161,9 @@ class PlannedEpisode:
             candidates = self.planner.plans(current, self.goal_name, self.settings.depth, barred=sorted(bars))
             if candidates or not bars:
                 break
-        if candidates:
-            self._follow(self.choose(candidates, self.rng), t, len(candidates))
+        if candidates:  # where the field says a pump should start one way, the plans that go that way
+            kept = candidates if self.way is None else self.way.pump(candidates, self._values(self.now))
+            self._follow(self.choose(kept, self.rng), t, len(kept))
 
     def _follow(self, plan: Plan, t: int, candidates: int) -> None:
         self.plan = plan
@@ -166,8 +173,7 @@ class PlannedEpisode:
     def _fail(self, how: str, into: str, at: np.ndarray) -> None:
         """The plan's current step failed (``how``: ``failed`` or ``stuck``), the system ``into`` a state."""
         assert self.plan is not None and self.record is not None
-        pair = (self.plan.states[self.idx], self.plan.states[self.idx + 1])
-        record = self.record
+        pair, record = (self.plan.states[self.idx], self.plan.states[self.idx + 1]), self.record
         record.outcome, record.failed, record.reached = how, pair, self.idx
         record.failed_into, record.failed_values = into, [float(v) for v in at]
         self.trace.failures.append(pair)
@@ -187,27 +193,16 @@ class PlannedEpisode:
         self.new_plan(current, t)
 
     def _random_control(self, opposite: bool = False) -> None:
-        """A random control held for a random time (``task.experiment_hold_s``).
-
-        With no plan at all, uniform over each control's range; while exploring, each control at
-        one of its limits (the qualitative actions the executor applies, at full scale: what a plan
-        can reproduce), chosen at random, or (``opposite``) the limit on the other side of the
-        neutral value from the control in force (what the failed plan did not do).
-        """
-        task, controls = self.task, self.task.domain.controls
-        lo_s, hi_s = task.experiment_hold_s
-        self.random_left = max(1, int(round(self.rng.uniform(lo_s, hi_s) / task.domain.dt_s)))
-        if not self.exploring:
-            self.u = np.array([self.rng.uniform(c.low, c.high) for c in controls])
-        elif opposite:
-            self.u = np.array([c.low if u > c.neutral else c.high if u < c.neutral else self.rng.choice([c.low, c.high])
-                               for c, u in zip(controls, self.u.tolist(), strict=True)])
-        else:
-            self.u = np.array([self.rng.choice([c.low, c.high]) for c in controls])
+        """A random control (:func:`~qreason.exploration.random_control`) held for a random time
+        (``task.experiment_hold_s``)."""
+        lo_s, hi_s = self.task.experiment_hold_s
+        self.random_left = max(1, int(round(self.rng.uniform(lo_s, hi_s) / self.task.domain.dt_s)))
+        self.u = random_control(self.rng, self.task.domain.controls, self.u, self.exploring, opposite)
 
     def _at_goal(self) -> None:
         """In a goal state: hold a held goal; a reach goal goes on until the region itself is entered,
         aiming as the last step did."""
+        self.turned_in = None
         if self.reach:
             self.arrived = True
         else:
@@ -246,16 +241,28 @@ class PlannedEpisode:
             self._fail("failed", state, nxt)
             self._after_failure(state, t + 1)
 
+    def _catch(self, obs: np.ndarray) -> bool:
+        """Whether the field says the goal is in reach from ``obs`` the shorter way round (:class:`SwingWay`)."""
+        return self.way is not None and self.way.catch(self._values(obs))
+
+    def _turn(self, t: int) -> None:
+        """Where the field says the swing in force turns now (:class:`SwingWay`; once until the goal: a
+        turned swing that turns short again proves the field wrong there): end the step as ``turned``
+        (barred, no failure) and plan from here."""
+        assert self.plan is not None and self.record is not None and self.way is not None
+        pair = (self.plan.states[self.idx], self.plan.states[self.idx + 1])
+        if self.turned_in in (None, self.current) and self.way.turns(pair, self._values(self.now)):
+            self.turned_in, self.record.outcome, self.record.reached = self.current, "turned", self.idx
+            self.barred.add(pair)
+            self.new_plan(self.current, t)
+
     # -- measuring -----------------------------------------------------------------------------
+    def _values(self, x: np.ndarray) -> dict[str, float]:
+        return dict(zip(self.names, x.tolist(), strict=True))
+
     def in_hold_band(self, x: np.ndarray) -> bool:
         """Whether the observation lies within the goal's hold band (``task.hold_exit``)."""
-        for i, goal, limit, period in self.hold_band:
-            d = float(x[i]) - goal
-            if period:
-                d = wrap_float(d, period)
-            if abs(d) > limit:
-                return False
-        return True
+        return in_band(self.hold_band, x)
 
     def _target(self) -> StepGoal | None:
         """What the executor aims at now: the goal's hold, the plan step's targets, or nothing."""
@@ -272,18 +279,11 @@ class PlannedEpisode:
         self.last_goal = self.goals[pair]
         return self.last_goal
 
-    def _passed(self, obs: np.ndarray, nxt: np.ndarray, here: QualitativeState,
-                there: QualitativeState) -> list[str]:
-        """The states passed from ``obs`` to ``nxt`` (a landmark skipped within the step interpolated)."""
-        if self.space.adjacent(here, there):
-            return [there.name]
-        passed = [dst for _, dst, _ in abstract_trace(self.space, np.vstack([obs, nxt]), self.task.domain.dt_s)]
-        return passed or [there.name]
-
     # -- the episode, one control step at a time ------------------------------------------------
     def start(self, obs: np.ndarray) -> None:
         """Begin at the first observation ``obs`` (the plant just reset): locate it and plan."""
         self.t, self.obs = 0, np.asarray(obs, dtype=float)
+        self.now = self.obs
         self.u = np.array([c.neutral for c in self.task.domain.controls], dtype=float)
         if self.settings.delay_steps > 0:
             self.predictor = DelayPredictor(self.settings.delay_steps, self.task.domain.dt_s, self.names,
@@ -291,7 +291,7 @@ class PlannedEpisode:
                                             self.u)
         self.here = self.space.locate(self.obs)
         self.current = self.here.name
-        self.start_hold = self.capture and not self.reach and self.in_hold_band(self.obs)
+        self.start_hold = self.capture and not self.reach and (self.in_hold_band(self.obs) or self._catch(self.obs))
         if self.start_hold:  # begun within the goal's hold band: held, as if the goal had been reached
             self._at_goal()
             return
@@ -308,7 +308,7 @@ class PlannedEpisode:
         """
         task, t, obs = self.task, self.t, self.obs
         controls = task.domain.controls
-        if self.holding and not self.in_hold_band(obs):
+        if self.holding and not self.in_hold_band(obs) and not (self.start_hold and self._catch(obs)):
             self.holding = False
             self.new_plan(self.current, t)
         if self.holding:
@@ -320,10 +320,12 @@ class PlannedEpisode:
                 self.new_plan(self.current, t)
                 if self.plan is None and not self.holding:  # no plan at all: a random action, then re-plan
                     self._random_control()
+        if self.way is not None and self.plan is not None:
+            self._turn(t)
         goal = self._target()
         # the goal's hold is a feedback loop: it acts on the state its control first acts in
         ahead = self.predictor.predict(obs) if self.predictor is not None and self.holding else obs
-        values = dict(zip(self.names, ahead.tolist(), strict=True))
+        values = self._values(ahead)
         held = None
         if not self.holding:
             self.hold_integral = 0.0
@@ -342,7 +344,7 @@ class PlannedEpisode:
         elif goal is not None:
             names = [c.name for c in controls]
             if ahead is not obs:  # the plan's steps act on the observation itself
-                values = dict(zip(self.names, obs.tolist(), strict=True))
+                values = self._values(obs)
             left_s = math.inf if self.plan is None else (self.stuck_steps - t + self.entered) * task.domain.dt_s
             decision = self.executor.decide(values, goal, _constraint_signs(self.model, values),
                                             dict(zip(names, self.u.tolist(), strict=True)), left_s)
@@ -361,17 +363,19 @@ class PlannedEpisode:
     def observe(self, nxt: np.ndarray) -> None:
         """Take the observation after the control step: the states passed, progress, failure, stuck."""
         t, nxt = self.t, np.asarray(nxt, dtype=float)
+        self.now = nxt
         if self.guard is not None:
             self.guard.step(self.obs, float(self.u[0]), nxt)
         there = self.space.locate(nxt)
         assert self.here is not None, "start() first"
         if there.name != self.current:
-            for state in self._passed(self.obs, nxt, self.here, there):
+            for state in states_passed(self.space, self.obs, nxt, self.here, there, self.task.domain.dt_s):
                 self._advance(state, nxt, t)
             self.current, self.here = there.name, there
             if self.arrived and there.name not in self.goal_states:  # fell back out: plan again
                 self.arrived = False
-        if self.plan is not None and t + 1 - self.entered > self.stuck_steps:
+        if self.plan is not None and t + 1 - self.entered > self.stuck_steps and not (
+                self.way is not None and self.way.on_way(self._values(nxt))):
             self._fail("stuck", self.current, nxt)
             self._after_failure(self.current, t + 1)
         if self.start_hold:  # still held since the start (the hold lost, a plan is made: no longer)
@@ -393,8 +397,7 @@ class PlannedEpisode:
         for t in range(self.task.episode_steps):
             u = self.control()
             if self.held_now:
-                if trace.held is None:
-                    trace.held = np.zeros(len(trace.rewards), dtype=bool)
+                trace.held = np.zeros(len(trace.rewards), dtype=bool) if trace.held is None else trace.held
                 trace.held[t] = True
             nxt, reward = plant.step(u)
             nxt = np.asarray(nxt, dtype=float)
@@ -426,18 +429,10 @@ class PlannedEpisode:
             self.record.reached = self.idx
 
 
-def run_planned_episode(
-    task: Task,
-    space: StateSpace,
-    model: QualitativeModel,
-    planner: PlanSource,
-    executor: Executor,
-    settings: ExecutionSettings,
-    rng: np.random.Generator,
-    choose: Chooser | None = None,
-    plant: Plant | None = None,
-    preferred: Sequence[str] | None = None,
-) -> EpisodeTrace:
+def run_planned_episode(task: Task, space: StateSpace, model: QualitativeModel, planner: PlanSource,
+                        executor: Executor, settings: ExecutionSettings, rng: np.random.Generator,
+                        choose: Chooser | None = None, plant: Plant | None = None,
+                        preferred: Sequence[str] | None = None) -> EpisodeTrace:
     """Run one episode along qualitative plans (:class:`PlannedEpisode`, its parameters) and return its trace."""
     return PlannedEpisode(task, space, model, planner, executor, settings, rng, choose=choose, plant=plant,
                           preferred=preferred).run()

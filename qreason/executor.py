@@ -179,6 +179,10 @@ class Executor:
         self._effects: dict[tuple, dict[QualitativeAction, dict[str, int]]] = {}
         self._scaled: dict[tuple[str, float], AccelerationField] = {}
 
+    def chain_of(self, name: str) -> Chain | None:
+        """The chain a position or velocity belongs to (``None``: neither)."""
+        return self._chain_of.get(name)
+
     def terms(self, values: Mapping[str, float], goal: StepGoal) -> list[Term]:
         """The terms of eq. (1) for ``goal`` from the numeric state ``values``."""
         out: list[Term] = []

@@ -24,9 +24,12 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+import numpy as np
+
+from qreason.domain import ControlVariable
 from qreason.records import EpisodeTrace, Pair
 
-__all__ = ["repeated_failure"]
+__all__ = ["repeated_failure", "random_control"]
 
 
 def repeated_failure(traces: Sequence[EpisodeTrace], succeeded: Sequence[bool], after: int) -> Pair | None:
@@ -47,3 +50,20 @@ def repeated_failure(traces: Sequence[EpisodeTrace], succeeded: Sequence[bool], 
         return None
     common = set.intersection(*(set(t.failures) for t, _ in last))
     return next((pair for pair in last[-1][0].failures if pair in common), None)
+
+
+def random_control(rng: np.random.Generator, controls: Sequence[ControlVariable], current: np.ndarray, exploring: bool,
+                   opposite: bool = False) -> np.ndarray:
+    """A random control, to be held for a random time.
+
+    With no plan at all (``exploring`` false), uniform over each control's range; while exploring,
+    each control at one of its limits (the qualitative actions the executor applies, at full scale:
+    what a plan can reproduce), chosen at random, or (``opposite``) the limit on the other side of
+    the neutral value from the control in force, ``current`` (what the failed plan did not do).
+    """
+    if not exploring:
+        return np.array([rng.uniform(c.low, c.high) for c in controls])
+    if opposite:
+        return np.array([c.low if u > c.neutral else c.high if u < c.neutral else rng.choice([c.low, c.high])
+                         for c, u in zip(controls, current.tolist(), strict=True)])
+    return np.array([rng.choice([c.low, c.high]) for c in controls])

@@ -27,9 +27,10 @@ import numpy as np
 
 from qreason.domain import Domain
 from qreason.quantity import QValue
+from qreason.samples import wrap_float
 from qreason.statespace import QualitativeState, StateSpace
 
-__all__ = ["Region", "in_region", "region_rows", "value_inside", "goal_states", "held_values"]
+__all__ = ["Region", "in_region", "in_band", "region_rows", "value_inside", "goal_states", "held_values"]
 
 #: variable -> (lowest, highest) value of a reach goal's region (either may be infinite)
 Region = Mapping[str, tuple[float, float]]
@@ -86,3 +87,15 @@ def goal_states(space: StateSpace, domain: Domain) -> frozenset[str]:
         else:  # free
             choices.append(list(qs.values()))
     return frozenset(QualitativeState(values).name for values in itertools.product(*choices))
+
+
+def in_band(band: Sequence[tuple[int, float, float, float]], x: np.ndarray) -> bool:
+    """Whether the observation ``x`` lies within ``band``: ``(column, goal value, limit, period or 0)``
+    per variable, ``|x[column] - goal| <= limit`` (the short way round where there is a period)."""
+    for i, goal, limit, period in band:
+        d = float(x[i]) - goal
+        if period:
+            d = wrap_float(d, period)
+        if abs(d) > limit:
+            return False
+    return True

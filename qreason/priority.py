@@ -33,6 +33,7 @@ __all__ = [
     "QualitativeAction",
     "time_to_position",
     "time_to_velocity",
+    "turn_point",
     "objective",
     "gradient",
     "priority",
@@ -201,6 +202,41 @@ def time_to_position(
         if t > max_time_s:
             return math.inf
     return t
+
+
+def turn_point(
+    field: AccelerationField,
+    position: float,
+    velocity: float,
+    direction: int,
+    top_speed: float,
+    max_time_s: float = MAX_TIME_S,
+) -> tuple[float, float]:
+    """Where and when a motion in ``direction`` turns, pushed on as hard as the field allows.
+
+    ``(time, position)`` of the point where the speed towards ``direction`` falls to zero, walked
+    bin by bin as :func:`time_to_position` walks; ``(inf, nan)`` when it never turns within
+    ``max_time_s`` (or within one period of a circular position, or beyond a linear range's end).
+    """
+    v, x, t, travelled = min(direction * velocity, top_speed), position, 0.0, 0.0
+    if v <= 0.0:
+        return 0.0, position
+    table = field.reachable_table(direction)
+    limit = field.period if field.period is not None else math.inf
+    while t <= max_time_s and travelled <= limit:
+        b, edge = _walk(field, x, direction)
+        a = table[b]
+        if a < 0.0 and v * v <= -2.0 * a * edge:  # turns inside this bin
+            x += direction * v * v / (-2.0 * a)
+            return t + v / -a, x
+        if not math.isfinite(edge):
+            break
+        v_next = min(math.sqrt(v * v + 2.0 * a * edge), top_speed)
+        t += 2.0 * edge / (v + v_next)
+        travelled += edge
+        x += direction * edge
+        v = v_next
+    return math.inf, math.nan
 
 
 def time_to_velocity(field: AccelerationField, position: float, velocity: float, target: float) -> float:

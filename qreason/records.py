@@ -68,6 +68,13 @@ class ExecutionSettings:
         stays inside the goal's hold band (the task's ``hold_exit``) counts as reaching the goal:
         a swing a little too fast is then held and braked back, instead of failing its last step
         and being re-planned (often the long way round). A swing that stops short is not captured.
+    :param swing_by_field: on the goal's circular positions, read off the acceleration field which
+        way round a swing goes and when it turns (:mod:`qreason.swingway`): an episode begun where
+        the goal is in reach the shorter way is held from the start; where neither way is, the
+        plans that push first the way whose swing ends higher; a swing the field says turns short,
+        where the other way is in reach sooner, turns now (``turned``, no failure counted); a step
+        still on its way by the field is not stuck. For random starts, where no one plan is kept
+        and tuned (Pendulum-v1, README).
     :param hold: how the goal is held once reached: ``smooth`` (the control the acceleration
         field says brings position and speed to the goal together, critically damped; where that
         control lies beyond the limits, the qualitative action at full scale: no full-scale
@@ -93,6 +100,7 @@ class ExecutionSettings:
     bars_last: str = "episode"
     bar_creeping: bool = False
     capture: bool = True
+    swing_by_field: bool = False
     hold: str = "smooth"
     delay_steps: int = 0
     explore_repeats: int | None = None
@@ -236,8 +244,8 @@ class PlanRecord:
 
     :param step: the control step at which it was chosen.
     :param plan: the plan's states, actions and assumed marks.
-    :param outcome: ``goal``, ``failed``, ``stuck``, ``episode_end`` or ``terminated`` (the plant
-        ended the episode).
+    :param outcome: ``goal``, ``failed``, ``stuck``, ``episode_end``, ``terminated`` (the plant
+        ended the episode) or ``turned`` (``ExecutionSettings.swing_by_field``).
     :param failed: the transition that failed, if any.
     :param reached: how many of its steps were carried out.
     :param candidates: how many plans it was chosen from (0: a remembered plan, not a search).

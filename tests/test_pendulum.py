@@ -98,7 +98,7 @@ def test_the_descriptions_execution_settings_are_used():
     task = get_task("pendulum")
     settings = domain_settings(task, LearnerSettings())
     assert settings.execution.stuck_s == 1.0 and settings.execution.bars_last == "next_step"
-    assert settings.execution.bar_creeping and not settings.discover_landmarks
+    assert settings.execution.bar_creeping and not settings.discover_landmarks and settings.execution.swing_by_field
 
 
 # -- the two execution settings Pendulum-v1 needed (defaults: the cart-pole's behaviour) ---------------------
@@ -276,7 +276,7 @@ def test_the_reliable_choice_takes_the_way_round_where_the_straight_push_keeps_f
     firsts = {}
     for choice in ("shortest", "reliable"):
         learner = Learner(task, dataclasses.replace(settings, execution=dataclasses.replace(
-            settings.execution, plan_choice=choice)))
+            settings.execution, plan_choice=choice, swing_by_field=False)))  # the choice alone, no field's way
         for k in range(4):
             plant.start = tuple(float(v) for v in np.random.default_rng(k).uniform([-3, -1], [3, 1]))
             learner.run_episode()

@@ -1,0 +1,192 @@
+"""The swing's way round from the acceleration field (qreason.swingway): the fine field, where a swing
+turns and ends, the catch, the pump's first push, the turn, the slow last climb; and in episodes of
+gymnasium's Pendulum-v1 on one trained learner, with the setting on and off."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from qreason.acceleration import AccelerationField
+from qreason.domainfile import domain_settings
+from qreason.domains import get_task
+from qreason.executor import Chain, ControlTranslation, Executor, StepGoal
+from qreason.learner import Learner, LearnerSettings
+from qreason.priority import turn_point
+from qreason.statespace import StateSpace
+from qreason.swingway import SwingWay, swing_end
+from tests.test_pendulum import _StartAt
+
+R = math.radians
+BINS = 36
+
+
+def _pendulum_field() -> AccelerationField:
+    """Pendulum-v1's own acceleration, 15 sin(theta) + 3 u, on the learner's 10 deg bins."""
+    width = 2 * math.pi / BINS
+    centres = [-math.pi + (k + 0.5) * width for k in range(BINS)]
+    return AccelerationField(-math.pi, width, tuple(15 * math.sin(c) for c in centres), (3.0,) * BINS,
+                             (100,) * BINS, -2.0, 2.0, 2 * math.pi)
+
+
+@pytest.fixture(scope="module")
+def way() -> SwingWay:
+    executor = Executor([Chain("theta", "theta_dot", "theta_ddot", 2 * math.pi)], {"u": ControlTranslation(-2.0, 2.0)},
+                        {"theta": _pendulum_field()}, {"theta_dot": 8.0}, 20.0)
+    space = StateSpace.from_domain(get_task("pendulum").domain, circular=["theta"])
+    return SwingWay(space, executor, StepGoal(positions={"theta": (0.0, 0)}, velocities={"theta_dot": 0.0}))
+
+
+def _at(deg: float, speed: float) -> dict[str, float]:
+    return {"theta": R(deg), "theta_dot": speed}
+
+
+def test_the_fine_field_changes_sign_near_where_full_torque_just_holds_against_gravity():
+    """15 sin(theta) = 6 at 23.6 deg: on 10 deg bins the whole bin 20..30 deg says the torque loses."""
+    coarse = _pendulum_field()
+    fine = coarse.refined(5)
+    assert fine.bins == 5 * BINS and fine.bin_width == pytest.approx(coarse.bin_width / 5)
+    assert all(coarse.reachable(R(d), -1) < 0 for d in (21, 23, 25, 29))
+    assert fine.reachable(R(21), -1) > 0 and fine.reachable(R(23), -1) > 0
+    assert fine.reachable(R(24.5), -1) < 0 and fine.reachable(R(26), -1) < 0
+    assert fine.line(R(25)) == coarse.line(R(25))  # at a coarse bin's centre the line is its own
+    assert coarse.refined(1) is coarse
+
+
+def test_turn_point_is_exact_under_a_constant_deceleration():
+    line = AccelerationField(0.0, 1.0, (-2.0,) * 10, (0.0,) * 10, (100,) * 10, -1.0, 1.0)
+    t, x = turn_point(line, 0.5, 3.0, +1, 100.0)
+    assert t == pytest.approx(1.5) and x == pytest.approx(0.5 + 9.0 / 4.0)
+    assert turn_point(line, 0.5, -3.0, +1, 100.0) == (0.0, 0.5)  # already moving the other way
+    speeding = AccelerationField(0.0, 1.0, (2.0,) * 10, (0.0,) * 10, (100,) * 10, -1.0, 1.0)
+    t, x = turn_point(speeding, 0.5, 1.0, +1, 100.0)
+    assert t == math.inf and math.isnan(x)
+
+
+def test_a_swing_from_near_the_bottom_pushed_through_it_ends_higher(way):
+    """At rest 10 deg from hanging: pushed up the near side it turns about 38 deg up; pushed through
+    the bottom (gravity and torque together) it ends about 60 deg up the other side: the pump starts there."""
+    fine = _pendulum_field().refined(5)
+    near = swing_end(fine, R(170), 0.0, -1, 8.0)
+    through = swing_end(fine, R(170), 0.0, +1, 8.0)
+    assert near is not None and through is not None
+    assert 130 < math.degrees(near) < 150
+    assert -135 < math.degrees((through + math.pi) % (2 * math.pi) - math.pi) < -105
+    assert way.pump_way(_at(170, 0.0), "theta") == +1
+    assert way.pump_way(_at(152, -0.65), "theta") == +1  # moving slowly up the near side: turn back
+    assert way.pump_way(_at(-152, 0.65), "theta") == -1  # the mirror image
+
+
+def test_the_catch_is_the_shorter_way_in_reach(way):
+    assert way.catch(_at(21, 0.0)) and way.catch(_at(-23, 0.0))  # full torque just rights it
+    assert not way.catch(_at(26, 0.0))  # gravity wins there at rest
+    assert way.catch(_at(26, -1.0))  # moving up fast enough
+    assert not way.catch(_at(14, 1.9))  # moving away: stopped only past the bottom, which is no catch
+    assert not way.catch(_at(150, 0.0))
+
+
+def test_a_swing_turns_where_it_cannot_make_it_on_but_can_back(way):
+    step = ("-180..0/pos", "0/pos")
+    assert way.turns(step, _at(-163, 5.0))  # short of the top on; back round in reach
+    assert not way.turns(step, _at(-163, 3.0))  # neither way: no turn (the pump goes on)
+    assert not way.turns(step, _at(-163, 7.0))  # it makes it on
+    assert not way.turns(("-180..0/neg", "-180/neg"), _at(-163, 5.0))  # a step the other way: not this swing's
+
+
+def test_a_slow_last_climb_is_still_on_its_way(way):
+    assert way.on_way(_at(-25, 0.45))
+    assert not way.on_way(_at(150, -0.5)) and not way.on_way(_at(-40, 1.0)) and not way.on_way(_at(-25, 0.0))
+
+
+def test_positions_on_a_line_are_left_alone():
+    executor = Executor([Chain("x", "x_dot", "x_ddot")], {"u": ControlTranslation(-1.0, 1.0)},
+                        {"x": AccelerationField(0.0, 1.0, (0.0,) * 4, (1.0,) * 4, (9,) * 4, -1.0, 1.0)},
+                        {"x_dot": 1.0})
+    space = StateSpace.from_domain(get_task("pendulum").domain, circular=["theta"])
+    linear = SwingWay(space, executor, StepGoal(positions={"x": (3.0, 0)}))
+    assert linear.chains == {} and not linear.catch({"x": 2.9, "x_dot": 0.0})
+    assert not linear.on_way({"x": 1.0, "x_dot": 1.0})
+
+
+# -- in episodes: one learner trained on random starts, the same episode with the setting on and off --------
+def _trained() -> tuple[Learner, _StartAt]:
+    task = get_task("pendulum")
+    plant = _StartAt(task.make_plant())
+    task = dataclasses.replace(task, make_plant=lambda: plant)
+    learner = Learner(task, domain_settings(task, LearnerSettings(seed=0)))
+    assert learner.settings.execution.swing_by_field  # pendulum.toml sets it
+    for _ in range(5):
+        plant.start = tuple(float(v) for v in np.random.default_rng(len(learner.traces)).uniform([-3, -1], [3, 1]))
+        learner.run_episode()
+    return learner, plant
+
+
+def _episode(start: tuple[float, float], on: bool):
+    learner, plant = _trained()
+    learner.settings = dataclasses.replace(learner.settings, execution=dataclasses.replace(
+        learner.settings.execution, swing_by_field=on))
+    plant.start = (R(start[0]), start[1])
+    before = learner.transitions.copy()
+    summary = learner.run_episode()
+    return summary, learner.traces[-1], learner.transitions == before
+
+
+@pytest.mark.parametrize("start", [(22.0, 0.0), (-23.0, 0.0)])
+def test_a_start_full_torque_can_right_is_caught_and_held_instead_of_going_round(start):
+    summary, trace, unchanged = _episode(start, on=True)
+    assert summary.plans == [] and trace.held_from_start == 200 and unchanged  # held: no transitions from it
+    assert summary.balanced and summary.gym_return > -10
+    off, _, _ = _episode(start, on=False)
+    assert off.plans and off.gym_return < -100  # the plan went down and round
+
+
+@pytest.mark.parametrize("start", [(152.0, -0.65), (-168.0, 0.16), (165.0, -0.3)])
+def test_a_slow_start_near_the_bottom_pumps_with_fewer_half_swings(start):
+    summary, trace, _ = _episode(start, on=True)
+    outcomes = [p["outcome"] for p in summary.plans]
+    assert "turned" in outcomes and summary.balanced
+    assert len(trace.failures) == sum(o in ("failed", "stuck") for o in outcomes)  # a turn is no failure
+    off, _, _ = _episode(start, on=False)
+    assert "turned" not in [p["outcome"] for p in off.plans]
+    assert summary.gym_return > off.gym_return + 20
+
+
+class _AlwaysTurn:
+    """A SwingWay that says every swing should turn (and nothing else)."""
+
+    def __init__(self, space, executor, hold) -> None:
+        self.asked = 0
+
+    def turns(self, pair, values) -> bool:
+        self.asked += 1
+        return True
+
+    def pump(self, candidates, values):
+        return list(candidates)
+
+    def catch(self, values) -> bool:
+        return False
+
+    def on_way(self, values) -> bool:
+        return False
+
+
+def test_one_turn_until_the_goal_a_swing_turned_that_turns_short_again_is_not_turned_again(monkeypatch):
+    """Turns are allowed while the system stays in the state it was turned in (re-planning there may
+    first pick another plan the same way); once it has moved on, none until the goal is reached."""
+    import qreason.episode
+    from qreason.records import ExecutionSettings
+    from tests.test_pendulum import S1, S2, _Planner
+    from tests.test_pendulum import _episode as scripted_episode
+
+    monkeypatch.setattr(qreason.episode, "SwingWay", _AlwaysTurn)
+    planner = _Planner([[S1, "0/pos", "0/zero"]] * 3 + [[S2, "0/zero"]] * 3)
+    script = [(-1.5, 0.5), (-1.5, 0.5), (-1.5, 0.0), (-1.5, 0.0), (-1.5, 0.0), (-1.5, 0.0), (-1.5, 0.0)]
+    trace = scripted_episode(ExecutionSettings(swing_by_field=True), planner, script)
+    outcomes = [p.outcome for p in trace.plans]
+    assert outcomes[:3] == ["turned", "turned", "failed"]  # two turns in S1, then S1 -> S2 off the plan
+    assert "turned" not in outcomes[3:] and trace.failures == [(S1, "0/pos")]
+    assert planner.queries[1] == {(S1, "0/pos")}  # the turned step is barred for the next plan
