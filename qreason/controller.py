@@ -217,7 +217,7 @@ class Controller:
         elif env in self._fresh:  # reset(observation) planned already: this is that first observation
             self._fresh.discard(env)
             if not self.settings.sensor_noise:  # (a filtered one was estimated by reset already)
-                ep.obs = x
+                ep.obs = ep.now = x
         else:
             ep.observe(self._estimate(x, env, first=False))
         ep.choose = self._chooser(deterministic)

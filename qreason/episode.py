@@ -120,8 +120,9 @@ class PlannedEpisode:
         self.hold_band = [(self.names.index(n), domain.goal[n], limit, space.period_of(n))
                           for n, limit in task.hold_exit.items()]  # (column, goal, limit, period or 0)
         self.creeping = creeping_transitions(space) if settings.bar_creeping else set()
-        self.way = SwingWay(space, executor, self.hold) if settings.swing_by_field else None
-        self.turned_in: str | None = None  # where the swing was turned since the goal was last reached
+        self.way = SwingWay(space, executor, self.hold, task.hold_exit) if settings.swing_by_field else None
+        self.turned_in: str | None = None  # where the swing was turned since the goal ("": left since)
+        self.turned: set[Pair] = set()  # the steps turned there
         assert settings.stuck_s is not None
         self.stuck_steps = max(1, int(round(settings.stuck_s / domain.dt_s)))
         self.goals: dict[Pair, StepGoal] = {}
@@ -152,7 +153,7 @@ class PlannedEpisode:
             self._at_goal()
             return
         preferred = self.preferred
-        if t == 0 and preferred and preferred[0] == current and len(preferred) > 1:
+        if t == 0 and preferred and preferred[0] == current and len(preferred) > 1 and not self.trace.plans:
             self._follow(Plan(tuple(PlanStep(a, b, "") for a, b in zip(preferred[:-1], preferred[1:], strict=True))),
                          t, 0)
             return
@@ -202,7 +203,7 @@ class PlannedEpisode:
     def _at_goal(self) -> None:
         """In a goal state: hold a held goal; a reach goal goes on until the region itself is entered,
         aiming as the last step did."""
-        self.turned_in = None
+        self.turned_in, self.turned = None, set()
         if self.reach:
             self.arrived = True
         else:
@@ -246,13 +247,17 @@ class PlannedEpisode:
         return self.way is not None and self.way.catch(self._values(obs))
 
     def _turn(self, t: int) -> None:
-        """Where the field says the swing in force turns now (:class:`SwingWay`; once until the goal: a
-        turned swing that turns short again proves the field wrong there): end the step as ``turned``
-        (barred, no failure) and plan from here."""
+        """Where the field says the swing in force turns now (:class:`SwingWay`): end the step as ``turned``
+        (barred, no failure) and plan from here. One swing's turns until the goal: each step once, in
+        the state of the first (a turned swing that turns short again proves the field wrong there)."""
         assert self.plan is not None and self.record is not None and self.way is not None
         pair = (self.plan.states[self.idx], self.plan.states[self.idx + 1])
-        if self.turned_in in (None, self.current) and self.way.turns(pair, self._values(self.now)):
+        if self.turned_in not in (None, self.current):
+            self.turned_in = ""  # moved on since: no more turns until the goal
+        if self.turned_in in (None, self.current) and pair not in self.turned and self.way.turns(
+                pair, self._values(self.now)):
             self.turned_in, self.record.outcome, self.record.reached = self.current, "turned", self.idx
+            self.turned.add(pair)
             self.barred.add(pair)
             self.new_plan(self.current, t)
 
@@ -311,6 +316,8 @@ class PlannedEpisode:
         if self.holding and not self.in_hold_band(obs) and not (self.start_hold and self._catch(obs)):
             self.holding = False
             self.new_plan(self.current, t)
+        if self.way is not None and self.plan is not None and not self.holding:
+            self._turn(t)
         if self.holding:
             self.exploring = False
         if not self.holding and self.plan is None and self.random_left <= 0 and not self.arrived:
@@ -320,8 +327,6 @@ class PlannedEpisode:
                 self.new_plan(self.current, t)
                 if self.plan is None and not self.holding:  # no plan at all: a random action, then re-plan
                     self._random_control()
-        if self.way is not None and self.plan is not None:
-            self._turn(t)
         goal = self._target()
         # the goal's hold is a feedback loop: it acts on the state its control first acts in
         ahead = self.predictor.predict(obs) if self.predictor is not None and self.holding else obs

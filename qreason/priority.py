@@ -214,9 +214,10 @@ def turn_point(
 ) -> tuple[float, float]:
     """Where and when a motion in ``direction`` turns, pushed on as hard as the field allows.
 
-    ``(time, position)`` of the point where the speed towards ``direction`` falls to zero, walked
-    bin by bin as :func:`time_to_position` walks; ``(inf, nan)`` when it never turns within
-    ``max_time_s`` (or within one period of a circular position, or beyond a linear range's end).
+    ``(time, position)`` of the point where the speed towards ``direction`` falls to zero (a
+    circular position wrapped into its range), walked bin by bin as :func:`time_to_position`
+    walks (beyond a linear range's end its end bin's line holds); ``(inf, nan)`` when it never
+    turns within ``max_time_s`` or one period, or goes beyond a linear range's end speeding up.
     """
     v, x, t, travelled = min(direction * velocity, top_speed), position, 0.0, 0.0
     if v <= 0.0:
@@ -228,6 +229,8 @@ def turn_point(
         a = table[b]
         if a < 0.0 and v * v <= -2.0 * a * edge:  # turns inside this bin
             x += direction * v * v / (-2.0 * a)
+            if field.period is not None:
+                x = field.low + (x - field.low) % field.period
             return t + v / -a, x
         if not math.isfinite(edge):
             break

@@ -11,10 +11,10 @@ the field on :data:`FINE_BINS` times finer bins (:meth:`~qreason.acceleration.Ac
 near the top of a torque-limited pendulum the reachable acceleration changes sign inside a bin)
 for four decisions of a planned episode:
 
-- **catch**: an episode that begins where the goal's value is in reach the shorter way (at rest,
-  or moving towards it) is held from its first step, as one begun inside the hold band is, and
-  for as long as that holds (a catch the plans may never have observed: a pendulum at rest 23 deg
-  from upright that full torque just rights);
+- **catch**: an episode that begins where the goal's value is in reach the shorter way, no faster
+  than the hold band's speeds (moving away: stopped before the bottom), is held from its first
+  step, as one begun inside the hold band is, and for as long as that holds (a catch the plans
+  may never have observed: a pendulum at rest 23 deg from upright that full torque just rights);
 - **pump**: where neither way is in reach, the plans kept are those whose first move of the
   position goes the way whose swing ends nearer the goal's value (:func:`swing_end`): through the
   bottom rather than up the near side;
@@ -22,13 +22,14 @@ for four decisions of a planned episode:
   reach sooner than after the swing has turned by itself, turns now: the plan step in force ends
   as ``turned`` (barred, no failure counted) and a plan is made from there. What a pump's
   switching landmark learns by tuning, at every control step, for starts no one plan serves. One
-  turn until the goal is reached: a turned swing that turns short again proves the field wrong;
+  swing's turns until the goal is reached (each step once, in the state of the first turn): a
+  turned swing that turns short again proves the field wrong;
 - **on its way**: a plan step that has taken longer than the stuck limit is not ended while the
   field says the swing still reaches the goal's value the way it moves (a slow last climb).
 
 A position on a line is left alone: there the way back does not lead to the same value.
 
->>> # way = SwingWay(space, executor, goal_hold(task, space.planned))
+>>> # way = SwingWay(space, executor, goal_hold(task, space.planned), task.hold_exit)
 """
 
 from __future__ import annotations
@@ -51,10 +52,11 @@ FINE_BINS = 5
 
 
 def swing_end(field: AccelerationField, position: float, velocity: float, direction: int, top_speed: float,
-              max_time_s: float = 10.0, steps_per_bin: int = 4) -> float | None:
+              max_time_s: float = 20.0, steps_per_bin: int = 4) -> float | None:
     """Where a swing pushed in ``direction`` as hard as the field allows turns: moving the other
-    way it stops first, then it goes on until its speed that way falls to zero again. ``None``
-    where it does not turn within ``max_time_s`` or one period (it goes over). Integrated in
+    way it stops first, then it goes on until its speed that way falls to zero again (a circular
+    position wrapped into its range). ``None`` where it goes a whole period without turning (over
+    the top); ``nan`` where it neither turns nor goes over within ``max_time_s``. Integrated in
     sub-steps of about ``1 / steps_per_bin`` of a bin.
 
     >>> # swing_end(field, math.radians(170), 0.1, +1, 8.0)   # through the bottom: ends near -120 deg
@@ -63,17 +65,25 @@ def swing_end(field: AccelerationField, position: float, velocity: float, direct
     x, w, t, travelled = position, direction * velocity, 0.0, 0.0  # w: the speed towards direction
     limit = field.period if field.period is not None else math.inf
     moved_on = w > 0.0
-    while t < max_time_s and travelled < limit:
+    while travelled < limit:
+        if t >= max_time_s:
+            return math.nan
         dt = field.bin_width / steps_per_bin / max(abs(w), 0.5)
-        w = min(w + table[field.bin_of(x)] * dt, top_speed)
+        before, w = w, min(w + table[field.bin_of(x)] * dt, top_speed)
         if w > 0.0:
             moved_on = True
         elif moved_on:
-            return x
-        x += direction * w * dt
-        travelled += abs(w) * dt
+            x += direction * before * before / (2.0 * (before - w) / dt)  # the rest of the way to the turn
+            break
+        step = 0.5 * (before + w) * dt  # constant acceleration over the sub-step
+        x += direction * step
+        travelled += abs(step)
         t += dt
-    return None
+    else:
+        return None
+    if field.period is not None:
+        x = field.low + (x - field.low) % field.period
+    return x
 
 
 def stop_distance(field: AccelerationField, position: float, velocity: float, direction: int, top_speed: float,
@@ -86,9 +96,11 @@ def stop_distance(field: AccelerationField, position: float, velocity: float, di
         if t > max_time_s:
             return math.inf
         dt = field.bin_width / steps_per_bin / max(w, 0.5)
-        w = min(w - table[field.bin_of(x)] * dt, top_speed)
-        x -= direction * max(w, 0.0) * dt
-        travelled += max(w, 0.0) * dt
+        before = w
+        w = min(w - table[field.bin_of(x)] * dt, max(before, top_speed))
+        step = 0.5 * (before + w) * dt if w > 0.0 else before * before / (2.0 * (before - w) / dt)
+        x -= direction * step
+        travelled += step
         t += dt
     return travelled
 
@@ -99,10 +111,14 @@ class SwingWay:
     :param space: the state space the plans are named in.
     :param executor: the executor (its fields, top speeds and time cap).
     :param hold: the goal's hold (:func:`~qreason.targets.goal_hold`): the values to reach.
+    :param hold_exit: the goal's hold band (``task.hold_exit``): a catch arrives no faster than its
+        speeds (a swing arriving fast is no catch: the hold could not stop it at the top).
     """
 
-    def __init__(self, space: StateSpace, executor: Executor, hold: StepGoal) -> None:
+    def __init__(self, space: StateSpace, executor: Executor, hold: StepGoal,
+                 hold_exit: Mapping[str, float] | None = None) -> None:
         self.space, self.executor, self.hold = space, executor, hold
+        self.speed_limits = {name: limit for name, limit in (hold_exit or {}).items() if name in hold.velocities}
         self.chains: dict[str, tuple[Chain, float, AccelerationField]] = {}  # position -> chain, target, fine field
         for name, (target, _) in hold.positions.items():
             chain = executor.chain_of(name)
@@ -141,8 +157,11 @@ class SwingWay:
         return 0
 
     def catch(self, values: Mapping[str, float]) -> bool:
-        """Whether the field says every circular position of the goal is in reach the shorter way; moving
-        away, stopped before it is half way round (one stopped only past the bottom is no catch)."""
+        """Whether the field says every circular position of the goal is in reach the shorter way, at
+        speeds within the hold band's; moving away, stopped before it is half way round (one
+        stopped only past the bottom is no catch)."""
+        if any(abs(values[name] - self.hold.velocities[name]) > limit for name, limit in self.speed_limits.items()):
+            return False
         ways = self.ways(values)
         for name, ((dist, time_s, d), _) in ways.items():
             chain, _, fine = self.chains[name]
@@ -172,7 +191,10 @@ class SwingWay:
         top = self.executor.top_speeds[chain.velocity]
         best, way = math.inf, 0
         for d in (1, -1):
-            end = swing_end(fine, values[name], values[chain.velocity], d, top)
+            end = swing_end(fine, values[name], values[chain.velocity], d, top, self.executor.max_time_s)
+            if end is not None and math.isnan(end):
+                continue  # no answer that way within the time cap
+            # a swing that does not turn within a period goes over the goal's value
             left = 0.0 if end is None else min(chain.distance(end, target, 1), chain.distance(end, target, -1))
             if left < best:
                 best, way = left, d

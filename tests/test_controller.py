@@ -145,6 +145,7 @@ def test_a_pendulum_controller_in_a_plain_gymnasium_loop_is_the_evaluated_one(tm
         learner.run_episode()
     Controller.from_learner(learner, {"domain": "pendulum", "plant": {}}).save(tmp_path / "p.npz")
     controller = Controller.load(tmp_path / "p.npz")
+    assert controller.settings.execution.swing_by_field  # the field's swing travels with the file
     for k in range(3):
         evaluated, trace = controller.run_episode(rng=np.random.default_rng(k))
         rng = np.random.default_rng(k)

@@ -17,7 +17,7 @@ from qreason.executor import Chain, ControlTranslation, Executor, StepGoal
 from qreason.learner import Learner, LearnerSettings
 from qreason.priority import turn_point
 from qreason.statespace import StateSpace
-from qreason.swingway import SwingWay, swing_end
+from qreason.swingway import SwingWay, stop_distance, swing_end
 from tests.test_pendulum import _StartAt
 
 R = math.radians
@@ -74,7 +74,7 @@ def test_a_swing_from_near_the_bottom_pushed_through_it_ends_higher(way):
     through = swing_end(fine, R(170), 0.0, +1, 8.0)
     assert near is not None and through is not None
     assert 130 < math.degrees(near) < 150
-    assert -135 < math.degrees((through + math.pi) % (2 * math.pi) - math.pi) < -105
+    assert -135 < math.degrees(through) < -105
     assert way.pump_way(_at(170, 0.0), "theta") == +1
     assert way.pump_way(_at(152, -0.65), "theta") == +1  # moving slowly up the near side: turn back
     assert way.pump_way(_at(-152, 0.65), "theta") == -1  # the mirror image
@@ -85,7 +85,21 @@ def test_the_catch_is_the_shorter_way_in_reach(way):
     assert not way.catch(_at(26, 0.0))  # gravity wins there at rest
     assert way.catch(_at(26, -1.0))  # moving up fast enough
     assert not way.catch(_at(14, 1.9))  # moving away: stopped only past the bottom, which is no catch
+    arriving_fast = _at(100, -8.0)  # in reach, but faster than the hold band's 2 rad/s: over the top
+    assert not SwingWay(way.space, way.executor, way.hold, {"theta": R(15), "theta_dot": 2.0}).catch(arriving_fast)
+    assert way.catch(arriving_fast)  # (without the band's speeds it would count)
     assert not way.catch(_at(150, 0.0))
+
+
+def test_stop_distance_and_swing_end_on_a_constant_field():
+    line = AccelerationField(0.0, 1.0, (-2.0,) * 10, (0.0,) * 10, (100,) * 10, -1.0, 1.0)  # pushes down
+    assert stop_distance(line, 5.0, 3.0, -1, 100.0) == pytest.approx(9.0 / 4.0, rel=0.02)  # v^2 / 2a
+    assert stop_distance(line, 5.0, -3.0, -1, 100.0) == 0.0  # not moving against the push
+    assert math.isnan(swing_end(line, 5.0, 0.0, -1, 100.0, max_time_s=1.0))  # speeding up: no end in time
+    flat = AccelerationField(-math.pi, 2 * math.pi / 8, (0.0,) * 8, (1.0,) * 8, (9,) * 8, -1.0, 1.0, 2 * math.pi)
+    assert swing_end(flat, 0.0, 0.0, +1, 100.0) is None  # pushed round a whole period: over the top
+    end = swing_end(_pendulum_field().refined(5), R(170), 0.0, +1, 8.0)
+    assert end is not None and -math.pi <= end < math.pi  # wrapped into the range
 
 
 def test_a_swing_turns_where_it_cannot_make_it_on_but_can_back(way):
@@ -157,7 +171,7 @@ def test_a_slow_start_near_the_bottom_pumps_with_fewer_half_swings(start):
 class _AlwaysTurn:
     """A SwingWay that says every swing should turn (and nothing else)."""
 
-    def __init__(self, space, executor, hold) -> None:
+    def __init__(self, space, executor, hold, hold_exit=None) -> None:
         self.asked = 0
 
     def turns(self, pair, values) -> bool:
@@ -175,18 +189,40 @@ class _AlwaysTurn:
 
 
 def test_one_turn_until_the_goal_a_swing_turned_that_turns_short_again_is_not_turned_again(monkeypatch):
-    """Turns are allowed while the system stays in the state it was turned in (re-planning there may
-    first pick another plan the same way); once it has moved on, none until the goal is reached."""
+    """Each step is turned once, while the system stays in the state of the first turn (re-planning
+    there may pick another plan the same way); once it has left that state, no turn until the goal,
+    also where it comes back to it."""
     import qreason.episode
     from qreason.records import ExecutionSettings
     from tests.test_pendulum import S1, S2, _Planner
     from tests.test_pendulum import _episode as scripted_episode
 
     monkeypatch.setattr(qreason.episode, "SwingWay", _AlwaysTurn)
-    planner = _Planner([[S1, "0/pos", "0/zero"]] * 3 + [[S2, "0/zero"]] * 3)
-    script = [(-1.5, 0.5), (-1.5, 0.5), (-1.5, 0.0), (-1.5, 0.0), (-1.5, 0.0), (-1.5, 0.0), (-1.5, 0.0)]
+    planner = _Planner([[S1, "0/pos", "0/zero"], [S1, "0..180/pos", "0/zero"], [S1, "0/pos", "0/zero"],
+                        [S2, S1, "0..180/neg", "0/zero"], [S1, "0/zero"], [S1, "0/zero"]])
+    script = [(-1.5, 0.5), (-1.5, 0.5), (-1.5, 0.0), (-1.5, 0.5), (-1.5, 0.5), (-1.5, 0.5), (-1.5, 0.5)]
     trace = scripted_episode(ExecutionSettings(swing_by_field=True), planner, script)
     outcomes = [p.outcome for p in trace.plans]
-    assert outcomes[:3] == ["turned", "turned", "failed"]  # two turns in S1, then S1 -> S2 off the plan
+    assert outcomes[:3] == ["turned", "turned", "failed"]  # two steps turned in S1; the third plan's step
+    # was turned already; then S1 -> S2 off that plan
+    assert trace.plans[3].plan["states"][:2] == [S2, S1] and outcomes[3] != "turned"  # back in S1: no turn
     assert "turned" not in outcomes[3:] and trace.failures == [(S1, "0/pos")]
     assert planner.queries[1] == {(S1, "0/pos")}  # the turned step is barred for the next plan
+
+
+def test_a_turn_at_the_first_step_plans_instead_of_following_the_remembered_plan_again(monkeypatch):
+    import qreason.episode
+    from qreason.episode import run_planned_episode
+    from qreason.model import QualitativeModel
+    from qreason.records import ExecutionSettings
+    from tests.test_pendulum import S1, _Executor, _Planner, _Script
+
+    monkeypatch.setattr(qreason.episode, "SwingWay", _AlwaysTurn)
+    task = dataclasses.replace(get_task("pendulum"), episode_steps=2, make_plant=lambda: _Script([(-1.5, 0.5)] * 3))
+    space = StateSpace.from_domain(task.domain, circular=["theta"])
+    planner = _Planner([[S1, "0..180/pos", "0/zero"], [S1, "0/zero"]])
+    trace = run_planned_episode(task, space, QualitativeModel(regions=[]), planner, _Executor(),
+                                ExecutionSettings(swing_by_field=True), np.random.default_rng(0),
+                                preferred=[S1, "0/pos", "0/zero"])
+    assert trace.plans[0].candidates == 0 and trace.plans[0].outcome == "turned"  # the remembered plan, turned
+    assert trace.plans[1].candidates == 1 and trace.plans[1].plan["states"] == [S1, "0..180/pos", "0/zero"]
