@@ -30,7 +30,9 @@ Variants:
   force acts one or two steps late, and the learner is told: ``--delay-steps``; ``-untold``: not),
   ``qreason-cart20`` (a 20 kg cart), ``qreason-offset``
   (starts up to 0.3 rad off hanging down), ``qreason-noise40`` (40 N force noise, margin 0.05),
-  ``qreason-rig`` (sensor noise, one step of delay and 20 N force noise); ``qreason-offset-reliable``
+  ``qreason-rig`` (sensor noise, one step of delay and 20 N force noise); ``qreason-offset-swing``:
+  the offset plant with the field's swing (``swing_by_field``: the learner told that its starts
+  vary); ``qreason-offset-reliable``
   and ``qreason-cart20-reliable``: the same plants with ``--plan-choice reliable``.
 
 ``--seed-start S`` takes seeds ``S .. S + seeds - 1``: report seeds nobody developed on beside the
@@ -92,6 +94,8 @@ VARIANTS = {
                        "plant": {"cart_mass_kg": 20.0}},
     "qreason-offset": {"transitions": "hypotheses", "plan_choice": "shortest", "landmarks": True,
                        "plant": {"start_offset_rad": 0.3}},
+    "qreason-offset-swing": {"transitions": "hypotheses", "plan_choice": "shortest", "landmarks": True,
+                             "plant": {"start_offset_rad": 0.3}, "swing_by_field": True},
     "qreason-offset-reliable": {"transitions": "hypotheses", "plan_choice": "reliable", "landmarks": True,
                                 "plant": {"start_offset_rad": 0.3}},
     "qreason-cart20-reliable": {"transitions": "hypotheses", "plan_choice": "reliable", "landmarks": True,

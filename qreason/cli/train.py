@@ -90,6 +90,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--hold", choices=["smooth", "bang-bang"], default="smooth",
                    help="how the goal is held once reached: smooth (the least control the acceleration field says "
                    "brings it back, default) or bang-bang (the qualitative action at full scale)")
+    p.add_argument("--swing-by-field", action="store_true",
+                   help="read off the acceleration field which way round a swing goes and when it turns (for "
+                   "starts that vary: Pendulum-v1's description sets it, the cart-pole with start_offset_rad "
+                   "gains from it; README, How the learner works 11)")
     p.add_argument("--plant", default=None, metavar="FIELD=VALUE,...",
                    help="change the cart-pole's physics (sim.cartpole.CartPoleParams fields), e.g. "
                    "pole_length_m=2,pole_mass_kg=0.5,cart_mass_kg=5 or force_noise_n=20")
@@ -135,7 +139,7 @@ def _settings(args: argparse.Namespace):
         raise InputError(f"--delay-steps takes a whole number >= 0 or auto, got {args.delay_steps!r}")
     execution = ExecutionSettings(depth=args.depth, plan_choice=args.plan_choice or "shortest", hold=args.hold,
                                   delay_steps=0 if auto else int(args.delay_steps),
-                                  explore_repeats=args.explore_repeats)
+                                  explore_repeats=args.explore_repeats, swing_by_field=args.swing_by_field)
     return LearnerSettings(seed=args.seed, experimentation=args.experimentation or 3, transitions=args.transitions,
                            execution=execution, rules_dir=args.rules, discover_landmarks=not args.no_landmarks,
                            switch_margin=args.switch_margin, max_experimentation=args.max_experimentation,

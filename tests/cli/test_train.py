@@ -248,3 +248,14 @@ def test_informed_experiments_from_a_description(tmp_path, learner, flags, exper
                  "--out", str(out), "--no-progress", *flags]) == 0
     settings = json.loads((out / "summary.json").read_text())["settings"]
     assert settings["experiments"] == "informed" and settings["experimentation"] == experimentation
+
+
+def test_the_fields_swing_from_the_command_line(tmp_path):
+    """``--swing-by-field`` (off by default on the cart-pole) reaches the run's settings and its plans."""
+    out, plain = tmp_path / "swing", tmp_path / "plain"
+    for folder, flags in ((out, ["--swing-by-field"]), (plain, [])):
+        assert main(["train", "--episodes", "6", "--seed", "1", "--plant", "start_offset_rad=0.3", "--out",
+                     str(folder), "--no-progress", *flags]) == 0
+    on, off = (json.loads((f / "summary.json").read_text()) for f in (out, plain))
+    assert on["settings"]["execution"]["swing_by_field"] and not off["settings"]["execution"]["swing_by_field"]
+    assert on["episode_rewards"] != off["episode_rewards"]  # the planned episodes differ
