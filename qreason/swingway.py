@@ -165,9 +165,10 @@ class SwingWay:
         ways = self.ways(values)
         for name, ((dist, time_s, d), _) in ways.items():
             chain, _, fine = self.chains[name]
-            v, half = values[chain.velocity], 0.5 * fine.bins * fine.bin_width
+            v = values[chain.velocity]
+            assert chain.period is not None  # self.chains holds circular positions only
             if not math.isfinite(time_s) or (d * v < 0.0 and dist + stop_distance(
-                    fine, values[name], v, d, self.executor.top_speeds[chain.velocity]) > half):
+                    fine, values[name], v, d, self.executor.top_speeds[chain.velocity]) > 0.5 * chain.period):
                 return False
         return bool(ways)
 
