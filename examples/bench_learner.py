@@ -32,7 +32,7 @@ Variants:
   (starts up to 0.3 rad off hanging down), ``qreason-noise40`` (40 N force noise, margin 0.05),
   ``qreason-rig`` (sensor noise, one step of delay and 20 N force noise); ``qreason-offset-swing``:
   the offset plant with the field's swing (``swing_by_field``: the learner told that its starts
-  vary); ``qreason-offset-reliable``
+  vary), ``qreason-cart20-swing`` the 20 kg cart with it; ``qreason-offset-reliable``
   and ``qreason-cart20-reliable``: the same plants with ``--plan-choice reliable``.
 
 ``--seed-start S`` takes seeds ``S .. S + seeds - 1``: report seeds nobody developed on beside the
@@ -100,6 +100,8 @@ VARIANTS = {
                                 "plant": {"start_offset_rad": 0.3}},
     "qreason-cart20-reliable": {"transitions": "hypotheses", "plan_choice": "reliable", "landmarks": True,
                                 "plant": {"cart_mass_kg": 20.0}},
+    "qreason-cart20-swing": {"transitions": "hypotheses", "plan_choice": "shortest", "landmarks": True,
+                             "plant": {"cart_mass_kg": 20.0}, "swing_by_field": True},
     "qreason-noise40": {"transitions": "hypotheses", "plan_choice": "shortest", "landmarks": True,
                         "plant": {"force_noise_n": 40.0}, "margin": 0.05},
     "qreason-rig": {"transitions": "hypotheses", "plan_choice": "shortest", "landmarks": True,

@@ -11,11 +11,10 @@ until the next step succeeds; soft negative evidence: bars are ignored when they
 and followed by a new plan from where the system is. At the goal the goal's own plan is to stay
 there: the executor holds it, correcting overshoots, until the state strays beyond the hold
 band, when a new plan is made (the paper's Figure 4). The hold is smooth by default
-(``ExecutionSettings.hold``, :meth:`~qreason.executor.Executor.hold`): the least control the
-acceleration field says brings position and speed to the goal together, where that lies within
-the control's limits; elsewhere (a fast arrival) the qualitative action at full scale brakes.
-On the goal's circular positions the field may also say which way round a swing goes and when it
-turns (``ExecutionSettings.swing_by_field``, :mod:`qreason.swingway`).
+(``ExecutionSettings.hold``, :meth:`~qreason.executor.Executor.hold`): the least control the field
+says brings position and speed to the goal together, where that lies within the control's limits;
+elsewhere (a fast arrival) the qualitative action at full scale brakes. On the goal's circular
+positions the field may say which way round a swing goes and when it turns (:mod:`qreason.swingway`).
 
 >>> # trace = PlannedEpisode(task, space, model, planner, executor, ExecutionSettings(), rng).run()
 """
@@ -126,8 +125,7 @@ class PlannedEpisode:
         assert settings.stuck_s is not None
         self.stuck_steps = max(1, int(round(settings.stuck_s / domain.dt_s)))
         self.goals: dict[Pair, StepGoal] = {}
-        # the state of the run: the plan in force and where in it, the hold, the bars
-        self.plan: Plan | None = None
+        self.plan: Plan | None = None  # the state of the run: the plan in force and where in it, the hold, the bars
         self.record: PlanRecord | None = None
         self.idx = 0  # plan.states[idx] is the state the current step leaves
         self.entered = 0  # the control step at which plan.states[idx] was entered
@@ -163,7 +161,8 @@ class PlannedEpisode:
             if candidates or not bars:
                 break
         if candidates:  # where the field says a pump should start one way, the plans that go that way
-            kept = candidates if self.way is None else self.way.pump(candidates, self._values(self.now))
+            kept = candidates if self.way is None else self.way.pump(candidates, self._values(self.now), current, (
+                lambda s: self.planner.plans(s, self.goal_name, self.settings.depth, barred=sorted(bars))))
             self._follow(self.choose(kept, self.rng), t, len(kept))
 
     def _follow(self, plan: Plan, t: int, candidates: int) -> None:
@@ -247,15 +246,16 @@ class PlannedEpisode:
         return self.way is not None and self.way.catch(self._values(obs))
 
     def _turn(self, t: int) -> None:
-        """Where the field says the swing in force turns now (:class:`SwingWay`): end the step as ``turned``
-        (barred, no failure) and plan from here. One swing's turns until the goal: each step once, in
-        the state of the first (a turned swing that turns short again proves the field wrong there)."""
+        """Where the field says the swing in force turns now (:class:`SwingWay`) and a plan goes on without
+        the step: end it as ``turned`` (barred, no failure), plan from here. One swing's turns until the
+        goal: each step once, in the state of the first (turning short again proves the field wrong)."""
         assert self.plan is not None and self.record is not None and self.way is not None
         pair = (self.plan.states[self.idx], self.plan.states[self.idx + 1])
         if self.turned_in not in (None, self.current):
             self.turned_in = ""  # moved on since: no more turns until the goal
         if self.turned_in in (None, self.current) and pair not in self.turned and self.way.turns(
-                pair, self._values(self.now)):
+                pair, self._values(self.now)) and self.planner.plans(
+                self.current, self.goal_name, self.settings.depth, barred=sorted(self.barred | {pair})):
             self.turned_in, self.record.outcome, self.record.reached = self.current, "turned", self.idx
             self.turned.add(pair)
             self.barred.add(pair)

@@ -16,14 +16,18 @@ for four decisions of a planned episode:
   step, as one begun inside the hold band is, and for as long as that holds (a catch the plans
   may never have observed: a pendulum at rest 23 deg from upright that full torque just rights);
 - **pump**: where neither way is in reach, the plans kept are those whose first move of the
-  position goes the way whose swing ends nearer the goal's value (:func:`swing_end`): through the
-  bottom rather than up the near side;
+  position goes the way whose pump arrives soonest (:meth:`SwingWay.pump_time`: each swing pushed
+  on, or turned early where the way back then arrives soonest): from a start at rest off the
+  bottom, often a back-swing up the side it is on rather than the swing through the bottom that
+  ends higher. Where no plan goes that way from rest, plans that first set it moving that way;
+  where neither way arrives within the time cap, the way whose swing ends nearer the goal's value
+  (:func:`swing_end`);
 - **turn**: a swing going on the way the field says is out of reach, where the other way is in
-  reach sooner than after the swing has turned by itself, turns now: the plan step in force ends
-  as ``turned`` (barred, no failure counted) and a plan is made from there. What a pump's
-  switching landmark learns by tuning, at every control step, for starts no one plan serves. One
-  swing's turns until the goal is reached (each step once, in the state of the first turn): a
-  turned swing that turns short again proves the field wrong;
+  reach sooner than after the swing has turned by itself and the plans have a way on without the
+  step, turns now: the plan step in force ends as ``turned`` (barred, no failure counted) and a
+  plan is made from there. What a pump's switching landmark learns by tuning, at every control
+  step, for starts no one plan serves. One swing's turns until the goal is reached (each step
+  once, in the state of the first turn): a turned swing that turns short again proves the field wrong;
 - **on its way**: a plan step that has taken longer than the stuck limit is not ended while the
   field says the swing still reaches the goal's value the way it moves (a slow last climb).
 
@@ -35,55 +39,75 @@ A position on a line is left alone: there the way back does not lead to the same
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 
 from qreason.acceleration import AccelerationField
 from qreason.executor import Chain, Executor, StepGoal
-from qreason.plans import Plan
+from qreason.plans import Plan, PlanStep
 from qreason.priority import time_to_position, turn_point
 from qreason.records import Pair
-from qreason.statespace import StateSpace
+from qreason.statespace import QualitativeState, StateSpace
 from qreason.targets import step_goal
 
-__all__ = ["SwingWay", "swing_end", "stop_distance", "FINE_BINS"]
+__all__ = ["SwingWay", "swing_path", "swing_end", "stop_distance", "FINE_BINS", "PUMP_SWINGS"]
 
 #: the field is read on this many times finer bins, its lines interpolated between bin centres
 FINE_BINS = 5
+#: the swings a pump's arrival is looked ahead for (:meth:`SwingWay.pump_time`)
+PUMP_SWINGS = 4
+#: a swing is tried turned every this many of its sub-steps on the learner's own bins, then every
+#: fourth one around the soonest on the fine field (:meth:`SwingWay.pump_time`)
+CHECK_EVERY = 16
 
 
-def swing_end(field: AccelerationField, position: float, velocity: float, direction: int, top_speed: float,
-              max_time_s: float = 20.0, steps_per_bin: int = 4) -> float | None:
-    """Where a swing pushed in ``direction`` as hard as the field allows turns: moving the other
-    way it stops first, then it goes on until its speed that way falls to zero again (a circular
-    position wrapped into its range). ``None`` where it goes a whole period without turning (over
-    the top); ``nan`` where it neither turns nor goes over within ``max_time_s``. Integrated in
-    sub-steps of about ``1 / steps_per_bin`` of a bin.
+def swing_path(field: AccelerationField, position: float, velocity: float, direction: int, top_speed: float,
+               max_time_s: float = 20.0, steps_per_bin: int = 4) -> Iterator[tuple[float, float, float]]:
+    """The points a swing pushed in ``direction`` as hard as the field allows passes, as ``(time,
+    position, speed towards direction)`` after every sub-step of about ``1 / steps_per_bin`` of a
+    bin (a circular position wrapped into its range): moving the other way it stops first, then it
+    goes on until its speed that way falls to zero again; that turn is the last point, with speed
+    ``0.0``. The walk ends without one where it goes a whole period (over the top) or ``max_time_s``.
 
-    >>> # swing_end(field, math.radians(170), 0.1, +1, 8.0)   # through the bottom: ends near -120 deg
+    >>> # [x for _, x, w in swing_path(field, math.radians(170), 0.0, +1, 8.0) if w == 0.0]  # the turn
     """
     table = field.reachable_table(direction)
     x, w, t, travelled = position, direction * velocity, 0.0, 0.0  # w: the speed towards direction
     limit = field.period if field.period is not None else math.inf
     moved_on = w > 0.0
-    while travelled < limit:
-        if t >= max_time_s:
-            return math.nan
+    while travelled < limit and t < max_time_s:
         dt = field.bin_width / steps_per_bin / max(abs(w), 0.5)
         before, w = w, min(w + table[field.bin_of(x)] * dt, top_speed)
         if w > 0.0:
             moved_on = True
-        elif moved_on:
-            x += direction * before * before / (2.0 * (before - w) / dt)  # the rest of the way to the turn
-            break
+        elif moved_on:  # the rest of the way to the turn, at this sub-step's deceleration
+            rate = (before - w) / dt
+            yield t + before / rate, _wrapped(field, x + direction * before * before / (2.0 * rate)), 0.0
+            return
         step = 0.5 * (before + w) * dt  # constant acceleration over the sub-step
         x += direction * step
         travelled += abs(step)
         t += dt
-    else:
-        return None
-    if field.period is not None:
-        x = field.low + (x - field.low) % field.period
-    return x
+        yield t, _wrapped(field, x), w
+
+
+def _wrapped(field: AccelerationField, x: float) -> float:
+    """``x`` wrapped into a circular field's range (as it is on a linear one)."""
+    return x if field.period is None else field.low + (x - field.low) % field.period
+
+
+def swing_end(field: AccelerationField, position: float, velocity: float, direction: int, top_speed: float,
+              max_time_s: float = 20.0, steps_per_bin: int = 4) -> float | None:
+    """Where a swing pushed in ``direction`` as hard as the field allows turns (:func:`swing_path`).
+    ``None`` where it goes a whole period without turning (over the top); ``nan`` where it neither
+    turns nor goes over within ``max_time_s``.
+
+    >>> # swing_end(field, math.radians(170), 0.1, +1, 8.0)   # through the bottom: ends near -120 deg
+    """
+    t, w = 0.0, direction * velocity
+    for t, x, w in swing_path(field, position, velocity, direction, top_speed, max_time_s, steps_per_bin):
+        if w == 0.0 and t > 0.0:
+            return x
+    return math.nan if t >= max_time_s else None
 
 
 def stop_distance(field: AccelerationField, position: float, velocity: float, direction: int, top_speed: float,
@@ -126,11 +150,16 @@ class SwingWay:
                 self.chains[name] = (chain, target, executor.fields[chain.position].refined(FINE_BINS))
         self._steps: dict[Pair, StepGoal] = {}
 
-    def _time(self, name: str, x: float, v: float, direction: int) -> float:
-        """The field's time from ``(x, v)`` to the goal's value of ``name`` going ``direction``."""
+    def _time(self, name: str, x: float, v: float, direction: int, within_s: float | None = None,
+              coarse: bool = False) -> float:
+        """The field's time from ``(x, v)`` to the goal's value of ``name`` going ``direction``
+        (``inf`` beyond ``within_s``, by default the executor's time cap), on the fine field, or on
+        the learner's own bins where ``coarse``."""
         chain, target, fine = self.chains[name]
-        return time_to_position(fine, x, v, chain.distance(x, target, direction), direction,
-                                self.executor.top_speeds[chain.velocity], self.executor.max_time_s)
+        cap = self.executor.max_time_s if within_s is None else min(within_s, self.executor.max_time_s)
+        return time_to_position(self.executor.fields[chain.position] if coarse else fine, x, v,
+                                chain.distance(x, target, direction), direction,
+                                self.executor.top_speeds[chain.velocity], cap)
 
     def ways(self, values: Mapping[str, float]) -> dict[str, list[tuple[float, float, int]]]:
         """Both ways round to the goal's value of every circular position from the numeric
@@ -172,22 +201,64 @@ class SwingWay:
                 return False
         return bool(ways)
 
-    def pump(self, candidates: Sequence[Plan], values: Mapping[str, float]) -> list[Plan]:
+    def pump(self, candidates: Sequence[Plan], values: Mapping[str, float], current: str = "",
+             plans_from: Callable[[str], Sequence[Plan]] | None = None) -> list[Plan]:
         """The candidates whose first move goes the way a pump should start (:meth:`pump_way`), for
-        every circular position neither way in reach; all of them where none goes that way."""
+        every circular position neither way in reach. Where none goes that way and the position is
+        at rest in ``current`` (the shortest plans all swing through the bottom first; the back-swing
+        up the side a start is on is a longer path in the state space), the plans that set it moving
+        that way and go on as ``plans_from`` that state plans, moving it that way first too; all the
+        candidates where there are none."""
         kept = list(candidates)
         for name, ways in self.ways(values).items():
             if any(math.isfinite(t) for _, t, _ in ways):
                 continue
             way = self.pump_way(values, name)
             going = [p for p in kept if self.direction(p, name) == way]
+            if not going and plans_from is not None and way:
+                start = self._set_moving(current, self.chains[name][0].velocity, way)
+                if start is not None:
+                    going = [Plan((PlanStep(current, start, ""), *p.steps)) for p in plans_from(start)
+                             if self.direction(p, name) == way]
             if going:
                 kept = going
         return kept
 
+    def _turned(self, name: str, points: Sequence[tuple[float, float, float]], tried: Iterable[int], direction: int,
+                within_s: float, coarse: bool = False) -> tuple[float, int]:
+        """The soonest arrival at the goal's value of ``name`` turning at one of the ``tried`` points
+        of a swing (``(time, position, speed towards direction)``), braking then going the other
+        way, and that point's index (``within_s`` and -1 where none arrives sooner)."""
+        best, at = within_s, -1
+        for i in tried:
+            if i >= len(points):
+                break
+            t, x, w = points[i]
+            if t < best:
+                arrival = t + self._time(name, x, direction * w, -direction, best - t, coarse)
+                if arrival < best:
+                    best, at = arrival, i
+        return best, at
+
+    def _set_moving(self, current: str, velocity: str, way: int) -> str | None:
+        """The state next to ``current`` where ``velocity``, at rest there, has its neighbouring value
+        ``way`` (``None``: not at rest, or no value that way)."""
+        state, qs = self.space.parse_state(current), self.space.space(velocity)
+        column, values = self.space.names.index(velocity), qs.values()
+        i = values.index(state.values[column]) + way
+        if state.values[column].sign != "zero" or not 0 <= i < len(values):
+            return None
+        return QualitativeState((*state.values[:column], values[i], *state.values[column + 1:])).name
+
     def pump_way(self, values: Mapping[str, float], name: str) -> int:
-        """The way to push first where neither way reaches the goal's value: the one whose swing
-        ends nearer to it (higher up), pushed as hard as the field allows (:func:`swing_end`)."""
+        """The way to push first where neither way reaches the goal's value: the one whose pump
+        brings it there soonest (:meth:`pump_time`); where neither does within the time cap, the
+        one whose swing ends nearer to it (higher up), pushed as hard as the field allows
+        (:func:`swing_end`)."""
+        up = self.pump_time(values, name, 1)
+        down = self.pump_time(values, name, -1, up)  # only sooner counts
+        if math.isfinite(up) or math.isfinite(down):
+            return -1 if down < up else 1
         chain, target, fine = self.chains[name]
         top = self.executor.top_speeds[chain.velocity]
         best, way = math.inf, 0
@@ -200,6 +271,38 @@ class SwingWay:
             if left < best:
                 best, way = left, d
         return way
+
+    def pump_time(self, values: Mapping[str, float], name: str, direction: int, within_s: float = math.inf) -> float:
+        """The field's soonest arrival at the goal's value of ``name`` by a pump that pushes first in
+        ``direction``: each of up to :data:`PUMP_SWINGS` swings pushed on until it turns by itself,
+        or turned early (braking, then the other way as hard as the field allows) where the goal's
+        value is then in reach soonest (``inf``: not within the time cap). A back-swing up the side
+        a start is already on can beat one through the bottom that ends higher: the way back from
+        it is the one that arrives. Only arrivals sooner than ``within_s`` are looked for (``inf`` where
+        there is none)."""
+        chain, _, fine = self.chains[name]
+        top, cap = self.executor.top_speeds[chain.velocity], self.executor.max_time_s
+        x, v, d, start = values[name], values[chain.velocity], direction, 0.0
+        best = min(self._time(name, x, v, d, within_s), within_s)
+        for _ in range(PUMP_SWINGS):
+            path = []
+            for point in swing_path(fine, x, v, d, top, cap - start):
+                path.append(point)
+                if start + point[0] >= best:
+                    break
+            going = [p for p in path if p[2] > 0.0]  # the points where the swing could turn
+            # the soonest on the learner's own bins, then every fourth point around it on the fine field
+            _, k = self._turned(name, going, range(0, len(going), CHECK_EVERY), d, best - start, coarse=True)
+            if k >= 0:
+                arrival, _ = self._turned(name, going, range(max(0, k - CHECK_EVERY + 4), k + CHECK_EVERY, 4), d,
+                                          best - start)
+                best = min(best, start + arrival)
+            t, at, w = path[-1] if path else (0.0, x, d * v)
+            if w != 0.0 or t == 0.0 or start + t >= best:
+                break  # over the top, out of time, or no sooner this way: no further swing
+            start, x, v, d = start + t, at, 0.0, -d
+            best = min(best, start + self._time(name, x, 0.0, d, best - start))
+        return best if best < within_s else math.inf
 
     def on_way(self, values: Mapping[str, float]) -> bool:
         """Whether the field says every circular position of the goal reaches its value the way it moves."""

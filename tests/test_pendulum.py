@@ -120,19 +120,25 @@ class _Script:
 class _Planner:
     """Answers scripted plans in turn and records the bars of every query."""
 
-    def __init__(self, plans, refuse_creeping=False):
+    def __init__(self, plans, refuse_creeping=False, repeat_last=False):
         from qreason.plans import Plan, PlanStep
 
         self.plans_left = [Plan(tuple(PlanStep(a, b, "u:std") for a, b in zip(p, p[1:], strict=False)))
                            for p in plans]
         self.queries: list[set] = []
         self.refuse_creeping = refuse_creeping
+        self.repeat_last = repeat_last  # a query the same as the one before gets the same answer (a cache)
+        self.last: tuple | None = None
 
     def plans(self, init, goal, depth, barred=()):
+        if self.repeat_last and self.last is not None and self.last[0] == (init, set(barred)):
+            return self.last[1]
         self.queries.append(set(barred))
         if self.refuse_creeping and ("-180..0/zero", "0/zero") in set(barred):
             return []
-        return [self.plans_left.pop(0)] if self.plans_left else []
+        answer = [self.plans_left.pop(0)] if self.plans_left else []
+        self.last = ((init, set(barred)), answer)
+        return answer
 
 
 class _Executor:

@@ -178,7 +178,7 @@ class _AlwaysTurn:
         self.asked += 1
         return True
 
-    def pump(self, candidates, values):
+    def pump(self, candidates, values, *plans_from):
         return list(candidates)
 
     def catch(self, values) -> bool:
@@ -199,7 +199,7 @@ def test_one_turn_until_the_goal_a_swing_turned_that_turns_short_again_is_not_tu
 
     monkeypatch.setattr(qreason.episode, "SwingWay", _AlwaysTurn)
     planner = _Planner([[S1, "0/pos", "0/zero"], [S1, "0..180/pos", "0/zero"], [S1, "0/pos", "0/zero"],
-                        [S2, S1, "0..180/neg", "0/zero"], [S1, "0/zero"], [S1, "0/zero"]])
+                        [S2, S1, "0..180/neg", "0/zero"], [S1, "0/zero"], [S1, "0/zero"]], repeat_last=True)
     script = [(-1.5, 0.5), (-1.5, 0.5), (-1.5, 0.0), (-1.5, 0.5), (-1.5, 0.5), (-1.5, 0.5), (-1.5, 0.5)]
     trace = scripted_episode(ExecutionSettings(swing_by_field=True), planner, script)
     outcomes = [p.outcome for p in trace.plans]
@@ -220,9 +220,109 @@ def test_a_turn_at_the_first_step_plans_instead_of_following_the_remembered_plan
     monkeypatch.setattr(qreason.episode, "SwingWay", _AlwaysTurn)
     task = dataclasses.replace(get_task("pendulum"), episode_steps=2, make_plant=lambda: _Script([(-1.5, 0.5)] * 3))
     space = StateSpace.from_domain(task.domain, circular=["theta"])
-    planner = _Planner([[S1, "0..180/pos", "0/zero"], [S1, "0/zero"]])
+    planner = _Planner([[S1, "0..180/pos", "0/zero"], [S1, "0/zero"]], repeat_last=True)
     trace = run_planned_episode(task, space, QualitativeModel(regions=[]), planner, _Executor(),
                                 ExecutionSettings(swing_by_field=True), np.random.default_rng(0),
                                 preferred=[S1, "0/pos", "0/zero"])
     assert trace.plans[0].candidates == 0 and trace.plans[0].outcome == "turned"  # the remembered plan, turned
     assert trace.plans[1].candidates == 1 and trace.plans[1].plan["states"] == [S1, "0..180/pos", "0/zero"]
+
+
+def test_no_turn_where_no_plan_goes_on_without_the_step(monkeypatch):
+    """The field says turn, but the plans know no way on without the step (a model whose transitions
+    have not seen the way back yet): the step goes on, as the plan says, and no turn is recorded."""
+    import qreason.episode
+    from qreason.episode import run_planned_episode
+    from qreason.model import QualitativeModel
+    from qreason.records import ExecutionSettings
+    from tests.test_pendulum import S1, _Executor, _Planner, _Script
+
+    class _NoWayOn(_Planner):
+        def plans(self, init, goal, depth, barred=()):
+            return [] if (S1, "0/pos") in set(barred) else super().plans(init, goal, depth, barred)
+
+    monkeypatch.setattr(qreason.episode, "SwingWay", _AlwaysTurn)
+    task = dataclasses.replace(get_task("pendulum"), episode_steps=2, make_plant=lambda: _Script([(-1.5, 0.5)] * 3))
+    space = StateSpace.from_domain(task.domain, circular=["theta"])
+    trace = run_planned_episode(task, space, QualitativeModel(regions=[]), _NoWayOn([[S1, "0/pos", "0/zero"]] * 3),
+                                _Executor(), ExecutionSettings(swing_by_field=True), np.random.default_rng(0))
+    assert trace.plans and "turned" not in [p.outcome for p in trace.plans]
+    assert trace.plans[0].plan["states"] == [S1, "0/pos", "0/zero"] and not trace.failures
+
+
+# -- the pump's soonest arrival: a push strong enough for one back-swing (the cart-pole's regime) -------------
+STRONG = 15.0  # the push's gain, times cos(theta) as a cart's push on a pole: one back-swing needed
+
+
+def _strong_way() -> SwingWay:
+    """15 sin(theta) + 15 cos(theta) u, |u| <= 1: a cart-pole's pole (the push strongest at the bottom and
+    the top, none at horizontal): no direct climb from the bottom, one back-swing is enough."""
+    width = 2 * math.pi / BINS
+    centres = [-math.pi + (k + 0.5) * width for k in range(BINS)]
+    field = AccelerationField(-math.pi, width, tuple(15 * math.sin(c) for c in centres),
+                              tuple(STRONG * math.cos(c) for c in centres), (100,) * BINS, -1.0, 1.0, 2 * math.pi)
+    executor = Executor([Chain("theta", "theta_dot", "theta_ddot", 2 * math.pi)], {"u": ControlTranslation(-1.0, 1.0)},
+                        {"theta": field}, {"theta_dot": 100.0}, 20.0)
+    space = StateSpace.from_domain(get_task("pendulum").domain, circular=["theta"])
+    return SwingWay(space, executor, StepGoal(positions={"theta": (0.0, 0)}, velocities={"theta_dot": 0.0}))
+
+
+def _soonest_by_simulation(start_deg: float, first: int) -> float:
+    """Brute force on the true dynamics: push ``first`` for tau, then the other way until upright; the
+    soonest arrival over tau (semi-implicit Euler, 2 ms; ``inf``: upright before turning, or never)."""
+    dt, best = 0.002, math.inf
+    for tau in np.arange(0.0, 2.0, 0.02):
+        theta, omega, t, u = R(start_deg), 0.0, 0.0, first
+        while t < min(best, 5.0):
+            if t >= tau:
+                u = -first
+            omega += (15 * math.sin(theta) + u * STRONG * abs(math.cos(theta))) * dt
+            before, theta = theta, (theta + omega * dt + math.pi) % (2 * math.pi) - math.pi
+            t += dt
+            if abs(theta) < 1.0 and before * theta <= 0.0:  # crossed upright
+                best = t if u == -first else best
+                break
+    return best
+
+
+@pytest.mark.parametrize("start_deg", [160.0, 170.0, -165.0])
+def test_a_start_off_the_bottom_back_swings_up_its_own_side_when_that_arrives_sooner(start_deg):
+    """At rest 15-20 deg off the bottom the swing through the bottom ends higher (the old rule's choice),
+    but the back-swing up the side the start is on, turned early, is upright sooner: the true
+    dynamics say so too, and the field's arrival times are within 1% of theirs."""
+    way = _strong_way()
+    at = _at(start_deg, 0.0)
+    assert not any(math.isfinite(t) for _, t, _ in way.ways(at)["theta"])  # no direct climb either way
+    own = -1 if start_deg > 0 else +1  # up the side it is on: away from the bottom
+    chain, target, fine = way.chains["theta"]
+    ends = {d: swing_end(fine, at["theta"], 0.0, d, 100.0) for d in (1, -1)}
+    left = {d: min(chain.distance(e, target, 1), chain.distance(e, target, -1)) for d, e in ends.items()}
+    assert left[-own] < left[own]  # through the bottom ends nearer the top ...
+    assert way.pump_way(at, "theta") == own  # ... but the back-swing arrives sooner
+    for d in (1, -1):
+        assert way.pump_time(at, "theta", d) == pytest.approx(_soonest_by_simulation(start_deg, d), rel=0.01)
+    assert _soonest_by_simulation(start_deg, own) < _soonest_by_simulation(start_deg, -own)
+    assert way.pump_time(at, "theta", -own, within_s=0.5) == math.inf  # nothing sooner than 0.5 s
+
+
+def test_the_pump_sets_a_start_at_rest_moving_its_way_where_no_plan_does():
+    """The shortest plans from rest all swing through the bottom first; the pump's way is up the near
+    side: the plans kept set the position moving that way, then go on as the planner plans from there."""
+    from qreason.plans import Plan, PlanStep
+
+    way = _strong_way()
+    through = Plan((PlanStep("0..180/zero", "0..180/pos", "u:inc"), PlanStep("0..180/pos", "-180/pos", "u:inc"),
+                    PlanStep("-180/pos", "-180..0/pos", "u:inc"), PlanStep("-180..0/pos", "0/zero", "u:dec")))
+    climb = Plan((PlanStep("0..180/neg", "0/zero", "u:dec"),))
+    asked: list[str] = []
+
+    def plans_from(state: str) -> list[Plan]:
+        asked.append(state)
+        return [climb, through] if state == "0..180/neg" else []
+
+    kept = way.pump([through], _at(160, 0.0), "0..180/zero", plans_from)
+    assert asked == ["0..180/neg"]
+    assert [p.states for p in kept] == [("0..180/zero", "0..180/neg", "0/zero")]  # the one that goes that way
+    assert way.pump([through], _at(160, 0.0)) == [through]  # no planner to ask: the candidates
+    assert way.pump([through], _at(160, 0.3), "0..180/pos", plans_from) == [through]  # moving: not from rest
+    assert way.pump([through], _at(170, 0.0), "0..180/zero", lambda s: [through]) == [through]  # none that way
