@@ -213,6 +213,8 @@ def turned_short(space: StateSpace, domain: Domain, record: PlanRecord, toleranc
             if len(others) != 1:
                 continue
             interval, aimed, in_band = others[0], src.values[i], True
+        elif not src.values[i].is_point and dst.values[i].is_point and into.values[i] == dst.values[i]:
+            in_band = True  # interval -> landmark ending at landmark/zero: stopped inside the aimed band
         if interval.is_point or not aimed.is_point or (into.values[i] != interval and not in_band):
             continue
         qs = space.spaces[i]

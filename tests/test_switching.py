@@ -284,6 +284,35 @@ def test_a_swing_stopping_in_the_band_short_of_its_landmark_splits_the_interval_
     assert turned_short(space, domain, far) is None  # reached the next interval: nothing turned short
 
 
+@pytest.mark.parametrize("sign", [1, -1])
+def test_a_swing_aimed_at_a_landmark_that_stops_in_its_band_splits_the_interval_before_it(sign):
+    """``interval -> landmark`` ending at ``landmark/zero``: the push from rest at the bottom just reached
+    the aimed landmark's band and turned there, short of it (a swing up to the near side's landmark
+    that the plans then turn at, no switching point found before)."""
+    from qreason.switching import turned_short
+
+    space, domain = _swing_space(None), get_task("cartpole").domain
+    band = domain.variable("theta").band
+
+    def at(deg: float, v: float) -> str:
+        return space.locate([math.radians(sign * deg), sign * v]).name
+
+    def record(turn_deg: float, start: list[str] | None = None) -> PlanRecord:
+        states = (start or [at(-180, 0.0), at(-180, 1.0)]) + [at(-120, 1.0), at(-90, 1.0), at(-60, 1.0), at(0, 0.0)]
+        return PlanRecord(0, {"states": states}, "failed", (at(-120, 1.0), at(-90, 1.0)), failed_into=at(-90, 0.0),
+                          failed_values=[math.radians(sign * turn_deg), 0.0], reached=len(states) - 4)
+
+    sw = turned_short(space, domain, record(-91.2))
+    assert sw is not None and sw.variable == "theta" and sw.in_band
+    assert (sw.turn, sw.aimed, sw.far_end) == pytest.approx(
+        (math.radians(-91.2 * sign), math.radians(-90.0 * sign), -math.pi * sign))
+    for u in (sw.tuner.low, sw.tuner.value, sw.tuner.good):  # every switching point clear of the aimed band
+        assert abs(sw.at(u) - sw.aimed) >= 2 * band - 1e-12
+    assert turned_short(space, domain, record(-88.8)) is None  # inside the band but past the landmark
+    momentum = [at(150, 0.0), at(150, 1.0), at(180, 1.0)]  # came over the bottom from the other side
+    assert turned_short(space, domain, record(-91.2, momentum)) is None
+
+
 def test_a_swing_stopping_in_the_band_of_the_bottom_landmark_across_the_wrap():
     """The aimed landmark is the range's end (-180 = 180 deg): distances go the short way round."""
     from qreason.switching import turned_short
