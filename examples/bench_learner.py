@@ -33,7 +33,11 @@ Variants:
   ``qreason-rig`` (sensor noise, one step of delay and 20 N force noise); ``qreason-offset-swing``:
   the offset plant with the field's swing (``swing_by_field``: the learner told that its starts
   vary), ``qreason-cart20-swing`` the 20 kg cart with it; ``qreason-offset-reliable``
-  and ``qreason-cart20-reliable``: the same plants with ``--plan-choice reliable``.
+  and ``qreason-cart20-reliable``: the same plants with ``--plan-choice reliable``;
+  ``qreason-delay2-informed`` two steps of delay with one informed experiment (``-swing``: and the
+  field's swing), ``qreason-informed-swing`` the paper's plant so; under 40 N of force noise
+  ``qreason-noise40-m10`` / ``-m20`` (switching margins 0.10, 0.20), ``-bb`` (``--hold bang-bang``),
+  ``-swing`` (the field's swing; ``-swing-plain``: and no landmarks).
 
 ``--seed-start S`` takes seeds ``S .. S + seeds - 1``: report seeds nobody developed on beside the
 ones that were.
