@@ -37,7 +37,9 @@ Variants:
   ``qreason-delay2-informed`` two steps of delay with one informed experiment (``-swing``: and the
   field's swing), ``qreason-informed-swing`` the paper's plant so; under 40 N of force noise
   ``qreason-noise40-m10`` / ``-m20`` (switching margins 0.10, 0.20), ``-bb`` (``--hold bang-bang``),
-  ``-swing`` (the field's swing; ``-swing-plain``: and no landmarks).
+  ``-swing`` (the field's swing; ``-swing-plain``: and no landmarks); ``-prune`` on the 40 N, 20 N
+  and rig variants: the regions' tree pruned harder (``--ccp-alpha 0.03``; ``-prune-bb``: and the
+  bang-bang hold).
 
 ``--seed-start S`` takes seeds ``S .. S + seeds - 1``: report seeds nobody developed on beside the
 ones that were.
@@ -122,6 +124,11 @@ VARIANTS = {
                             "plant": {"force_noise_n": 40.0}, "margin": 0.20},
     "qreason-noise40-bb": {"transitions": "hypotheses", "plan_choice": "shortest", "landmarks": True,
                            "plant": {"force_noise_n": 40.0}, "margin": 0.05, "hold": "bang-bang"},
+    "qreason-noise40-prune": {"transitions": "hypotheses", "plan_choice": "shortest", "landmarks": True,
+                              "plant": {"force_noise_n": 40.0}, "margin": 0.05, "ccp_alpha": 0.03},
+    "qreason-noise40-prune-bb": {"transitions": "hypotheses", "plan_choice": "shortest", "landmarks": True,
+                                 "plant": {"force_noise_n": 40.0}, "margin": 0.05, "ccp_alpha": 0.03,
+                                 "hold": "bang-bang"},
     "qreason-noise40-swing": {"transitions": "hypotheses", "plan_choice": "shortest", "landmarks": True,
                               "plant": {"force_noise_n": 40.0}, "margin": 0.05, "swing_by_field": True},
     "qreason-noise40-swing-plain": {"transitions": "hypotheses", "plan_choice": "shortest", "landmarks": False,
@@ -130,6 +137,13 @@ VARIANTS = {
                     "plant": {"observation_noise_rad": 0.017453292519943295, "observation_noise_rad_s": 0.05,
                               "action_delay_steps": 1, "force_noise_n": 20.0}, "margin": 0.05, "delay_steps": 1,
                     "sensor_noise": {"theta": 0.017453292519943295, "theta_dot": 0.05}},
+    "qreason-rig-prune": {"transitions": "hypotheses", "plan_choice": "shortest", "landmarks": True,
+                          "plant": {"observation_noise_rad": 0.017453292519943295, "observation_noise_rad_s": 0.05,
+                                    "action_delay_steps": 1, "force_noise_n": 20.0}, "margin": 0.05,
+                          "delay_steps": 1, "sensor_noise": {"theta": 0.017453292519943295, "theta_dot": 0.05},
+                          "ccp_alpha": 0.03},
+    "qreason-noise20-prune": {"transitions": "hypotheses", "plan_choice": "shortest", "landmarks": True,
+                              "plant": {"force_noise_n": 20.0}, "margin": 0.05, "ccp_alpha": 0.03},
 }
 
 
@@ -144,7 +158,8 @@ def one_run(variant: str, seed: int, episodes: int) -> dict:
                                alternate_experiments=cfg.get("alternate", True),
                                explore_after=cfg.get("explore_after", 2), sensor_noise=cfg.get("sensor_noise", ()),
                                experimentation=cfg.get("experimentation", 3),
-                               experiments=cfg.get("experiments", "random"))
+                               experiments=cfg.get("experiments", "random"),
+                               tree_ccp_alpha=cfg.get("ccp_alpha", LearnerSettings().tree_ccp_alpha))
     settings = replace(settings, execution=replace(settings.execution, plan_choice=cfg["plan_choice"],
                                                    hold=cfg.get("hold", "smooth"),
                                                    delay_steps=cfg.get("delay_steps", 0),

@@ -295,8 +295,8 @@ class Learner:
         units = {v.name: v.unit for v in domain.variables}
         settings = make_settings(
             [c.name for c in domain.controls], list(self.task.dependents), list(self.task.conditional),
-            periods, units=units, tree=TreeOptions(max_samples=self.settings.max_tree_samples),
-        )
+            periods, units=units,
+            tree=TreeOptions(ccp_alpha=self.settings.tree_ccp_alpha, max_samples=self.settings.max_tree_samples))
         if self.settings.estimate_delay and self.delay_estimate is None:  # before the first samples are made
             self.delay_estimate = estimate_delay(self.task, self.traces, self.chains(), estimated=bool(
                 self.settings.sensor_noise))

@@ -18,7 +18,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from qreason.defaults import DEPTH, MAX_TIME_STEPS, STUCK_STEPS, SWITCH_TOLERANCE
+from qreason.defaults import DEPTH, MAX_TIME_STEPS, STUCK_STEPS, SWITCH_TOLERANCE, TREE_CCP_ALPHA
 from qreason.errors import InputError
 
 #: How a plan is chosen among the planner's candidates (:attr:`ExecutionSettings.plan_choice`).
@@ -154,6 +154,9 @@ class LearnerSettings:
     :param switch_margin: once tuned, switch this much (in ``u``) on the safe side (noise).
     :param max_tree_samples: the regions' tree is fitted on at most this many labelled samples,
         spread evenly over the run (every sample is still labelled by Padé).
+    :param tree_ccp_alpha: the regions' tree's cost-complexity pruning (on the Gini impurity): a
+        split is kept only where it lowers the impurity by at least this much. Raise it on a
+        plant with strong force noise, whose Padé labels split off small spurious regions.
     :param refit_agreement: after an episode, the regions are learned again only when fewer than
         this share of the new samples' labels agree with the current model (``None``: always).
     :param drop_switch_samples: leave out every sample whose acceleration straddles a control
@@ -199,6 +202,7 @@ class LearnerSettings:
     switch_tolerance: float = SWITCH_TOLERANCE
     switch_margin: float = 0.0
     max_tree_samples: int | None = 12000
+    tree_ccp_alpha: float = TREE_CCP_ALPHA
     refit_agreement: float | None = 0.98
     drop_switch_samples: bool = False
     max_experimentation: int | None = None
@@ -233,6 +237,9 @@ class LearnerSettings:
         object.__setattr__(self, "sensor_noise", noise)
         if self.explore_after < 0:
             raise InputError(f"explore_after must be >= 0 (0: never explore), got {self.explore_after}")
+        if not (isinstance(self.tree_ccp_alpha, (int, float)) and math.isfinite(self.tree_ccp_alpha)
+                and self.tree_ccp_alpha >= 0):
+            raise InputError(f"tree_ccp_alpha must be a finite number >= 0, got {self.tree_ccp_alpha!r}")
         if self.max_experimentation is not None and self.max_experimentation < self.experimentation:
             raise InputError(f"max_experimentation ({self.max_experimentation}) must be at least experimentation "
                              f"({self.experimentation})")

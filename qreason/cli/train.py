@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import math
 import re
 import time
 from pathlib import Path
@@ -100,6 +101,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--switch-margin", type=float, default=0.0,
                    help="once tuned, switch this much earlier (in u, 0..1) than the tuned point: a safety "
                    "margin under noise (default 0; 0.05 with 20 N force noise)")
+    p.add_argument("--ccp-alpha", type=float, default=None, metavar="ALPHA",
+                   help="the regions' tree's cost-complexity pruning: a split must lower the Gini impurity by "
+                   "this much (default 0.01, or a description's [learner] tree_ccp_alpha; 0.03 with strong "
+                   "force noise, which splits off spurious regions)")
     p.add_argument("--no-landmarks", action="store_true",
                    help="do not discover switching landmarks where a plan turns short (the plain loop)")
     p.add_argument("--overwrite", action="store_true",
@@ -145,7 +150,8 @@ def _settings(args: argparse.Namespace):
                            switch_margin=args.switch_margin, max_experimentation=args.max_experimentation,
                            alternate_experiments=not args.no_alternate, explore_after=args.explore_after,
                            experiments=args.experiments,
-                           sensor_noise=_sensor_noise(args.sensor_noise), estimate_delay=auto)
+                           sensor_noise=_sensor_noise(args.sensor_noise), estimate_delay=auto,
+                           **({} if args.ccp_alpha is None else {"tree_ccp_alpha": args.ccp_alpha}))
 
 
 def _sensor_noise(text: str | None) -> tuple[tuple[str, float], ...]:
@@ -192,6 +198,8 @@ def run(args: argparse.Namespace) -> int:
         plant = parse_plant(args.plant)
         if not 0.0 <= args.switch_margin < 1.0:
             raise InputError(f"--switch-margin must lie in [0, 1), got {args.switch_margin}")
+        if args.ccp_alpha is not None and not (math.isfinite(args.ccp_alpha) and args.ccp_alpha >= 0):
+            raise InputError(f"--ccp-alpha must be a finite number >= 0 (0.01 by default), got {args.ccp_alpha}")
         task = get_task(args.domain, plant, args.trust)
         settings = domain_settings(task, _settings(args))  # the description's [learner] / [execution]
         if args.plan_choice is not None:  # said on the command line: it wins, the default's value too

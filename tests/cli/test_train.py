@@ -259,3 +259,24 @@ def test_the_fields_swing_from_the_command_line(tmp_path):
     on, off = (json.loads((f / "summary.json").read_text()) for f in (out, plain))
     assert on["settings"]["execution"]["swing_by_field"] and not off["settings"]["execution"]["swing_by_field"]
     assert on["episode_rewards"] != off["episode_rewards"]  # the planned episodes differ
+
+
+def test_the_trees_pruning_from_the_command_line_and_a_description(tmp_path):
+    """``--ccp-alpha`` reaches the run's settings and the induced regions (a pruning so strong that no
+    split is worth it leaves one region); the rig's description sets its own; a bad value is refused."""
+    from qreason.description import domain_settings
+    from qreason.domains import get_task
+    from qreason.records import LearnerSettings
+
+    models = {}
+    for name, flags in (("pruned", ["--ccp-alpha", "0.5"]), ("plain", [])):
+        out = tmp_path / name
+        assert main(["train", "--episodes", "3", "--seed", "0", "--out", str(out), "--no-progress", *flags]) == 0
+        summary, model = (json.loads((out / f).read_text()) for f in ("summary.json", "model.json"))
+        models[name] = (summary["settings"]["tree_ccp_alpha"], len(model["regions"]))
+    assert models["pruned"] == (0.5, 1) and models["plain"][0] == 0.01 and models["plain"][1] >= 2
+    rig = get_task("cartpole-rig")
+    assert domain_settings(rig, LearnerSettings()).tree_ccp_alpha == 0.03
+    assert domain_settings(rig, LearnerSettings(tree_ccp_alpha=0.02)).tree_ccp_alpha == 0.02  # said: it wins
+    assert main(["train", "--ccp-alpha", "-1", "--out", str(tmp_path / "bad"), "--no-progress"]) == 2
+    assert not (tmp_path / "bad").exists()
