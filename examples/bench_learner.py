@@ -39,7 +39,7 @@ Variants:
   ``qreason-noise40-m10`` / ``-m20`` (switching margins 0.10, 0.20), ``-bb`` (``--hold bang-bang``),
   ``-swing`` (the field's swing; ``-swing-plain``: and no landmarks); ``-prune`` on the 40 N, 20 N
   and rig variants: the regions' tree pruned harder (``--ccp-alpha 0.03``; ``-prune-bb``: and the
-  bang-bang hold).
+  bang-bang hold; ``-prune-m0``: no switching margin).
 
 ``--seed-start S`` takes seeds ``S .. S + seeds - 1``: report seeds nobody developed on beside the
 ones that were.
@@ -126,6 +126,8 @@ VARIANTS = {
                            "plant": {"force_noise_n": 40.0}, "margin": 0.05, "hold": "bang-bang"},
     "qreason-noise40-prune": {"transitions": "hypotheses", "plan_choice": "shortest", "landmarks": True,
                               "plant": {"force_noise_n": 40.0}, "margin": 0.05, "ccp_alpha": 0.03},
+    "qreason-noise40-prune-m0": {"transitions": "hypotheses", "plan_choice": "shortest", "landmarks": True,
+                                 "plant": {"force_noise_n": 40.0}, "ccp_alpha": 0.03},
     "qreason-noise40-prune-bb": {"transitions": "hypotheses", "plan_choice": "shortest", "landmarks": True,
                                  "plant": {"force_noise_n": 40.0}, "margin": 0.05, "ccp_alpha": 0.03,
                                  "hold": "bang-bang"},
