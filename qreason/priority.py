@@ -113,19 +113,19 @@ def action_effects(
     return effects
 
 
-def _walk(field: AccelerationField, x: float, direction: int) -> tuple[int, float]:
-    """The bin holding ``x`` when moving in ``direction``, and the distance to that bin's far edge."""
-    rel = (x - field.low) / field.bin_width
+def _walk_at(low: float, width: float, bins: int, circular: bool, x: float, direction: int) -> tuple[int, float]:
+    """The bin holding ``x`` when moving in ``direction``, and the distance to that bin's far edge, on a
+    field's grid given as numbers (``low``, bin ``width``, ``bins``, circular or not)."""
+    rel = (x - low) / width
     k = math.floor(rel)
     frac = rel - k
     if direction < 0 and frac <= 1e-12:  # on an edge, moving down: the bin below
         k, frac = k - 1, 1.0
-    bins = field.bins
-    b = k % bins if field.period is not None else min(max(k, 0), bins - 1)
-    if field.period is None and (k < 0 or k >= bins):
+    b = k % bins if circular else min(max(k, 0), bins - 1)
+    if not circular and (k < 0 or k >= bins):
         return b, math.inf  # beyond the ends: the end bin's line holds all the way
     edge = (1.0 - frac) if direction > 0 else frac
-    return b, max(edge * field.bin_width, 1e-12)
+    return b, max(edge * width, 1e-12)
 
 
 def time_to_position(
@@ -149,6 +149,7 @@ def time_to_position(
         return 0.0
     table = field.reachable_table(direction)
     limit = field.period if field.period is not None else math.inf
+    grid = (field.low, field.bin_width, field.bins, field.period is not None)
     v = direction * velocity  # speed towards the target; negative when moving away
     x = position
     t = 0.0
@@ -156,7 +157,7 @@ def time_to_position(
         away = -v
         travelled = 0.0
         while away > 0.0:
-            b, edge = _walk(field, x, -direction)
+            b, edge = _walk_at(*grid, x, -direction)
             a = table[b]
             if a > 0.0 and away * away <= 2.0 * a * edge:
                 stop = away * away / (2.0 * a)
@@ -180,7 +181,7 @@ def time_to_position(
     v = min(v, top_speed)
     remaining = distance
     while remaining > 1e-12:
-        b, edge = _walk(field, x, direction)
+        b, edge = _walk_at(*grid, x, direction)
         step = min(edge, remaining)
         a = table[b]
         v2 = v * v + 2.0 * a * step
@@ -224,8 +225,9 @@ def turn_point(
         return 0.0, position
     table = field.reachable_table(direction)
     limit = field.period if field.period is not None else math.inf
+    grid = (field.low, field.bin_width, field.bins, field.period is not None)
     while t <= max_time_s and travelled <= limit:
-        b, edge = _walk(field, x, direction)
+        b, edge = _walk_at(*grid, x, direction)
         a = table[b]
         if a < 0.0 and v * v <= -2.0 * a * edge:  # turns inside this bin
             x += direction * v * v / (-2.0 * a)
