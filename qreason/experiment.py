@@ -52,8 +52,10 @@ def random_episode(task: Task, plant: Plant, rng: np.random.Generator, previous:
         the first control keeps the schedule's distance from its neutral value but takes the side
         that accelerates the first chain's position the way it moves (:class:`Pump`): energy
         pumping, on any chain, from what this episode's first steps measured. The schedule's random magnitudes and hold
-        times still vary the control (Padé needs the variety); a step where the effect or the
-        motion has no sign keeps the schedule's value.
+        times still vary the control (Padé needs the variety), and only a share
+        :data:`PUMP_SHARE` of its held values is pumped (drawn with ``rng``): the others keep the
+        schedule's sign, so both signs of the control are seen at the same states; a step where
+        the effect or the motion has no sign keeps the schedule's value.
     :returns: the trace (kind ``experiment``; it stops where the plant terminates the episode) and
         the segment id of every step (one id per held value, counted from 0).
     """
@@ -80,8 +82,12 @@ def random_episode(task: Task, plant: Plant, rng: np.random.Generator, previous:
     guarded = informed
     active = guard if guard is not None and guard.active else None
     pump = Pump(task, obs[0]) if informed else None
+    # each held value of the schedule is pumped with probability PUMP_SHARE, else left as drawn: the
+    # control's sign then varies at the same states (pumped, it follows the motion's), which Padé needs
+    pumped = rng.random(int(segments.max()) + 1) < PUMP_SHARE if informed else None
+    schedule_segments = segments.copy()
     for t in range(steps):
-        if pump is not None:
+        if pump is not None and pumped is not None and pumped[schedule_segments[t]]:
             controls[t, 0] = pump.control(t, obs[-1], controls[t, 0])
         if active is not None:
             brake = active.check(obs[-1])
@@ -113,6 +119,10 @@ def random_episode(task: Task, plant: Plant, rng: np.random.Generator, previous:
 PUMP_AFTER_S = 1.0
 #: ... and at least this many steps, so that the control's effect has been measured.
 PUMP_AFTER_STEPS = 10
+#: The share of the schedule's held values an informed experiment pumps (the rest stay as drawn:
+#: pumped, the control's sign is the motion's, and Padé could not tell the control's effect from
+#: the state's where both signs are not seen).
+PUMP_SHARE = 0.5
 
 
 class Pump:

@@ -179,7 +179,8 @@ def turned_short(space: StateSpace, domain: Domain, record: PlanRecord, toleranc
 
     ``interval -> landmark`` ending at ``interval/zero`` counts: the swing stopped inside the
     interval, and the plan that then worked turns there. So does ``landmark -> next interval``
-    ending at ``landmark/zero`` with the turn on the interval's side of the landmark, for a swing
+    ending at ``landmark/zero`` with the turn on the interval's side of the landmark or inside its
+    band past it, and ``interval -> landmark`` ending at ``landmark/zero``, for a swing
     that started at rest at the interval's far end: it stopped inside the landmark's band, short
     of it (its switching points are kept two bands clear of the landmark, and the remembered plan
     turns between them, :func:`through_switch`). ``None`` too when the interval left between the
@@ -227,13 +228,14 @@ def turned_short(space: StateSpace, domain: Domain, record: PlanRecord, toleranc
         far_end = interval.lo if abs(wrap(aimed.lo - interval.hi)) < abs(wrap(aimed.lo - interval.lo)) else interval.hi
         turn = far_end + wrap(record.failed_values[i] - far_end)  # on the interval's side of the wrap
         band = domain.variable(chain_pos).band
-        if in_band and not (wrap(turn - aimed.lo) * wrap(far_end - aimed.lo) > 0
+        if in_band and not ((wrap(turn - aimed.lo) * wrap(far_end - aimed.lo) > 0 or abs(wrap(turn - aimed.lo)) <= band)
                             and _swing_from_rest(space, record, i, j, interval, far_end)):
-            continue  # turned past the landmark, or a swing that did not start at rest at the far end
+            continue  # turned beyond the landmark's band, or a swing that did not start at rest at the far end
         span = abs(far_end - turn)
         if span <= 4 * band:
             return None
-        low = max((2.0 * band - abs(wrap(aimed.lo - turn))) / span, 0.0) if in_band else 0.0  # clear of its band
+        short = wrap(turn - aimed.lo) * math.copysign(1.0, wrap(far_end - aimed.lo))  # < 0: turned past it
+        low = max((2.0 * band - short) / span, 0.0) if in_band else 0.0  # clear of its band
         tuner = Bisection(tolerance=tolerance, margin=margin, good=low, low=low, origin=low,
                           bad=1.0 - 2.0 * band / span)  # clear of the far band
         return SwitchingLandmark(chain_pos, turn, far_end, aimed.lo, record.failed, tuner, in_band=in_band)

@@ -152,23 +152,43 @@ def test_derivative_names_are_free():
 
 def test_an_informed_experiment_swings_the_pole_high_on_both_sides():
     """Pumping with the measured sign swings the hanging pole high on both sides: past +-90 deg, where the
-    force's effect changes sign (the boundary a random episode often leaves without samples)."""
+    force's effect changes sign (the boundary a random episode often leaves without samples); with half
+    the held values pumped, in most episodes, and in more than random schedules of the same seeds."""
     task = get_task("cartpole")
 
     def both_sides(observations: np.ndarray) -> bool:
         theta = np.degrees(wrap(observations[:, 0], 2 * math.pi))
-        return bool(np.any((theta > 0) & (theta < 75)) and np.any((theta < 0) & (theta > -75)))
+        return bool(np.any((theta > 0) & (theta < 90)) and np.any((theta < 0) & (theta > -90)))
 
-    one_sided = 0
+    one_sided = informed_both = 0
     for seed in range(8):
         trace, segments = random_episode(task, task.make_plant(), np.random.default_rng(seed), informed=True)
-        assert both_sides(trace.observations)
+        informed_both += both_sides(trace.observations)
         random, _ = random_episode(task, task.make_plant(), np.random.default_rng(seed))
         one_sided += not both_sides(random.observations)
         assert len(segments) == len(trace.controls) and segments[-1] > 0
         assert np.all(np.abs(trace.controls) <= 100.0)
         assert len(np.unique(np.round(np.abs(trace.controls[60:, 0]), 6))) > 5  # the magnitudes still vary
     assert one_sided >= 2  # random schedules of the same seeds leave a side unvisited now and then
+    assert informed_both >= 6 and informed_both > 8 - one_sided
+
+
+def test_an_informed_experiment_pumps_only_a_share_of_its_held_values():
+    """After the warm-up the pumped force's sign is the motion's times the measured effect; the held
+    values left as drawn give the other sign at the same kind of state (both signs of the force while
+    the pole moves the same way), which Padé needs to tell the force's effect from the state's."""
+    from qreason.experiment import PUMP_SHARE
+
+    task = get_task("cartpole")
+    shares = []
+    for seed in range(6):
+        trace, _ = random_episode(task, task.make_plant(), np.random.default_rng(seed), informed=True)
+        force, speed = trace.controls[60:, 0], trace.observations[60:-1, 1]
+        moving = np.sign(speed) != 0
+        along = np.sign(force[moving]) == -np.sign(speed[moving])  # hanging: pushing against the motion pumps
+        shares.append(along.mean())
+        assert 0.0 < along.mean() < 1.0  # both signs while moving either way
+    assert 0.6 < float(np.mean(shares)) < 0.95 and PUMP_SHARE < 1.0  # mostly pumping, not always
 
 
 def _integrator(limits: tuple[float, float] = (-1.0, 1.0), neutral: float = 0.0, steps: int = 300) -> Task:

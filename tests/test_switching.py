@@ -276,7 +276,12 @@ def test_a_swing_stopping_in_the_band_short_of_its_landmark_splits_the_interval_
     reopened = sw.tuner.reopen()  # a transferred landmark whose value fails on the new plant
     reopened.record(reopened.value, passed=False)
     assert reopened.good >= sw.tuner.low and reopened.value >= sw.tuner.low
-    assert turned_short(space, domain, record(-88.8)) is None  # stopped past the landmark, not short of it
+    past = turned_short(space, domain, record(-88.8))  # stopped inside the band, just past the landmark
+    assert past is not None and past.in_band
+    for u in (past.tuner.low, past.tuner.value, past.tuner.good):  # still split on the interval's side
+        assert (past.at(u) - past.aimed) * (past.far_end - past.aimed) > 0
+        assert abs(past.at(u) - past.aimed) >= 2 * band - 1e-12
+    assert turned_short(space, domain, record(-87.5)) is None  # stopped beyond the band: not in it
     momentum = [at(150, 0.0), at(150, 1.0), at(180, 1.0)]  # the swing came over the bottom from the other side
     assert turned_short(space, domain, record(-91.2, momentum)) is None
     far = PlanRecord(0, {}, "failed", (at(-90, 1.0), at(-60, 1.0)), failed_into=at(-60, 0.0),
@@ -308,7 +313,10 @@ def test_a_swing_aimed_at_a_landmark_that_stops_in_its_band_splits_the_interval_
         (math.radians(-91.2 * sign), math.radians(-90.0 * sign), -math.pi * sign))
     for u in (sw.tuner.low, sw.tuner.value, sw.tuner.good):  # every switching point clear of the aimed band
         assert abs(sw.at(u) - sw.aimed) >= 2 * band - 1e-12
-    assert turned_short(space, domain, record(-88.8)) is None  # inside the band but past the landmark
+    past = turned_short(space, domain, record(-88.8))  # inside the band, just past the landmark: the same
+    assert past is not None and all((past.at(u) - past.aimed) * (past.far_end - past.aimed) > 0
+                                    for u in (past.tuner.low, past.tuner.value, past.tuner.good))
+    assert turned_short(space, domain, record(-87.5)) is None  # beyond the band
     momentum = [at(150, 0.0), at(150, 1.0), at(180, 1.0)]  # came over the bottom from the other side
     assert turned_short(space, domain, record(-91.2, momentum)) is None
 
@@ -332,7 +340,8 @@ def test_a_swing_stopping_in_the_band_of_the_bottom_landmark_across_the_wrap():
     assert (sw.turn, sw.far_end) == pytest.approx((math.radians(-179.5), math.radians(-90.0)))
     assert abs(abs(sw.aimed) - math.pi) < 1e-12
     assert all(-math.pi < sw.at(u) < math.radians(-90.0) for u in (sw.tuner.low, sw.tuner.value, sw.tuner.bad))
-    assert turned_short(space, domain, record(179.5)) is None  # past the bottom: not short of it
+    assert turned_short(space, domain, record(179.5)) is not None  # just past the bottom, inside its band
+    assert turned_short(space, domain, record(177.5)) is None  # beyond the band
 
 
 def test_the_bottom_landmark_approached_from_the_other_side_of_the_wrap():
