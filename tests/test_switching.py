@@ -250,8 +250,12 @@ def test_the_remembered_swing_turns_between_its_switching_point_and_the_landmark
     assert through_switch(space, sw, looped) == looped  # the rewrite would visit a state twice
 
 
+@pytest.mark.parametrize("into", [False, True])  # the failed step: leaving the landmark, or the one into it
 @pytest.mark.parametrize("sign", [1, -1])  # -1: the interval 90..180 deg, its far end the range's end across the wrap
-def test_a_swing_stopping_in_the_band_short_of_its_landmark_splits_the_interval_before_it(sign):
+def test_a_swing_stopping_in_the_band_short_of_its_landmark_splits_the_interval_before_it(sign, into):
+    """``landmark -> next interval`` or ``interval -> landmark`` ending at ``landmark/zero``: the push
+    from rest at the bottom reached the aimed landmark's band and turned there (short of it, or just
+    past it inside the band)."""
     from qreason.switching import turned_short
 
     space, domain = _swing_space(None), get_task("cartpole").domain
@@ -263,8 +267,9 @@ def test_a_swing_stopping_in_the_band_short_of_its_landmark_splits_the_interval_
     def record(turn_deg: float, start: list[str] | None = None) -> PlanRecord:
         """A swing from rest at the bottom that left -90 deg moving up, then stopped inside its band."""
         states = (start or [at(-180, 0.0), at(-180, 1.0)]) + [at(-120, 1.0), at(-90, 1.0), at(-60, 1.0), at(0, 0.0)]
-        return PlanRecord(0, {"states": states}, "failed", (at(-90, 1.0), at(-60, 1.0)), failed_into=at(-90, 0.0),
-                          failed_values=[math.radians(sign * turn_deg), 0.0], reached=len(states) - 3)
+        failed = (at(-120, 1.0), at(-90, 1.0)) if into else (at(-90, 1.0), at(-60, 1.0))
+        return PlanRecord(0, {"states": states}, "failed", failed, failed_into=at(-90, 0.0),
+                          failed_values=[math.radians(sign * turn_deg), 0.0], reached=len(states) - 3 - into)
 
     sw = turned_short(space, domain, record(-91.2))
     assert sw is not None and sw.variable == "theta" and sw.in_band
@@ -287,38 +292,6 @@ def test_a_swing_stopping_in_the_band_short_of_its_landmark_splits_the_interval_
     far = PlanRecord(0, {}, "failed", (at(-90, 1.0), at(-60, 1.0)), failed_into=at(-60, 0.0),
                      failed_values=[math.radians(-60.0 * sign), 0.0])
     assert turned_short(space, domain, far) is None  # reached the next interval: nothing turned short
-
-
-@pytest.mark.parametrize("sign", [1, -1])
-def test_a_swing_aimed_at_a_landmark_that_stops_in_its_band_splits_the_interval_before_it(sign):
-    """``interval -> landmark`` ending at ``landmark/zero``: the push from rest at the bottom just reached
-    the aimed landmark's band and turned there, short of it (a swing up to the near side's landmark
-    that the plans then turn at, no switching point found before)."""
-    from qreason.switching import turned_short
-
-    space, domain = _swing_space(None), get_task("cartpole").domain
-    band = domain.variable("theta").band
-
-    def at(deg: float, v: float) -> str:
-        return space.locate([math.radians(sign * deg), sign * v]).name
-
-    def record(turn_deg: float, start: list[str] | None = None) -> PlanRecord:
-        states = (start or [at(-180, 0.0), at(-180, 1.0)]) + [at(-120, 1.0), at(-90, 1.0), at(-60, 1.0), at(0, 0.0)]
-        return PlanRecord(0, {"states": states}, "failed", (at(-120, 1.0), at(-90, 1.0)), failed_into=at(-90, 0.0),
-                          failed_values=[math.radians(sign * turn_deg), 0.0], reached=len(states) - 4)
-
-    sw = turned_short(space, domain, record(-91.2))
-    assert sw is not None and sw.variable == "theta" and sw.in_band
-    assert (sw.turn, sw.aimed, sw.far_end) == pytest.approx(
-        (math.radians(-91.2 * sign), math.radians(-90.0 * sign), -math.pi * sign))
-    for u in (sw.tuner.low, sw.tuner.value, sw.tuner.good):  # every switching point clear of the aimed band
-        assert abs(sw.at(u) - sw.aimed) >= 2 * band - 1e-12
-    past = turned_short(space, domain, record(-88.8))  # inside the band, just past the landmark: the same
-    assert past is not None and all((past.at(u) - past.aimed) * (past.far_end - past.aimed) > 0
-                                    for u in (past.tuner.low, past.tuner.value, past.tuner.good))
-    assert turned_short(space, domain, record(-87.5)) is None  # beyond the band
-    momentum = [at(150, 0.0), at(150, 1.0), at(180, 1.0)]  # came over the bottom from the other side
-    assert turned_short(space, domain, record(-91.2, momentum)) is None
 
 
 def test_a_swing_stopping_in_the_band_of_the_bottom_landmark_across_the_wrap():
