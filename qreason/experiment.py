@@ -85,9 +85,8 @@ def random_episode(task: Task, plant: Plant, rng: np.random.Generator, previous:
     # each held value of the schedule is pumped with probability PUMP_SHARE, else left as drawn: the
     # control's sign then varies at the same states (pumped, it follows the motion's), which Padé needs
     pumped = rng.random(int(segments.max()) + 1) < PUMP_SHARE if informed else None
-    schedule_segments = segments.copy()
-    for t in range(steps):
-        if pump is not None and pumped is not None and pumped[schedule_segments[t]]:
+    for t in range(steps):  # (segments are the schedule's until the loop ends)
+        if pump is not None and pumped is not None and pumped[segments[t]]:
             controls[t, 0] = pump.control(t, obs[-1], controls[t, 0])
         if active is not None:
             brake = active.check(obs[-1])
