@@ -1,7 +1,8 @@
 """Benchmark of transfer: a run on the paper's cart-pole seeds runs on changed plants.
 
 Run: ``python examples/bench_transfer.py --seeds 20 --jobs 2`` (``--quick`` for CI; ``--experiments
-informed`` for source and scratch runs with one informed experimentation episode).
+informed`` for source and scratch runs with one informed experimentation episode; ``--seed-start S``
+for seeds ``S .. S + seeds - 1``, to report seeds nobody developed on).
 
 For every seed: a source run on the paper's plant (``--source-episodes``, default 60), then on each
 changed plant a transferred run (``qreason train --init-from``: the source's model, state space,
@@ -126,6 +127,7 @@ def main() -> None:
     """Parse the arguments, run the seeds, print the table."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=20)
+    parser.add_argument("--seed-start", type=int, default=0, help="the first seed (seeds S .. S + seeds - 1)")
     parser.add_argument("--source-episodes", type=int, default=60)
     parser.add_argument("--transfer-episodes", type=int, default=10)
     parser.add_argument("--scratch-episodes", type=int, default=20)
@@ -135,17 +137,19 @@ def main() -> None:
     parser.add_argument("--experiments", choices=("random", "informed"), default="random",
                         help="the source and scratch runs' experiments (informed: one episode, issue 18)")
     args = parser.parse_args()
+    if args.seed_start < 0:
+        parser.error(f"--seed-start must be >= 0, got {args.seed_start}")
     if args.quick:
         args.seeds, args.source_episodes, args.transfer_episodes, args.scratch_episodes = 2, 8, 2, 5
     jobs = [(s, args.source_episodes, args.transfer_episodes, args.scratch_episodes, args.experiments)
-            for s in range(args.seeds)]
+            for s in range(args.seed_start, args.seed_start + args.seeds)]
     with ProcessPoolExecutor(args.jobs) as pool:
         results = list(pool.map(one_seed, *zip(*jobs, strict=True)))
     if args.json:
         with open(args.json, "w", encoding="utf-8") as fh:
             json.dump(results, fh)
     print(f"transfer from the paper's cart-pole ({args.source_episodes} episodes per source run), "
-          f"{args.seeds} seeds: {args.transfer_episodes} transferred episodes, "
+          f"seeds {args.seed_start}-{args.seed_start + args.seeds - 1}: {args.transfer_episodes} transferred episodes, "
           f"{args.scratch_episodes} from scratch\n")
     print(table(results), end="")
 

@@ -21,7 +21,7 @@ LOCAL_MODELS = ("slope", "linear", "quadratic")
 WEIGHTS = ("gaussian", "flat")
 
 #: Cost-complexity pruning of the region tree (:class:`qreason.regions.TreeOptions`).
-TREE_CCP_ALPHA = 0.01
+TREE_CCP_ALPHA = 0.03
 
 #: The longest episode a description or plant may ask for (a trace of a few variables at this
 #: length is tens of MB; 1e10 steps would ask numpy for 75 GiB).

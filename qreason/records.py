@@ -155,8 +155,8 @@ class LearnerSettings:
     :param max_tree_samples: the regions' tree is fitted on at most this many labelled samples,
         spread evenly over the run (every sample is still labelled by Padé).
     :param tree_ccp_alpha: the regions' tree's cost-complexity pruning (on the Gini impurity): a
-        split is kept only where it lowers the impurity by at least this much. Raise it on a
-        plant with strong force noise, whose Padé labels split off small spurious regions.
+        split is kept only where it lowers the impurity by at least this much (0.03: under force
+        noise, Padé labels flipped by the noise split off small spurious regions at 0.01).
     :param refit_agreement: after an episode, the regions are learned again only when fewer than
         this share of the new samples' labels agree with the current model (``None``: always).
     :param drop_switch_samples: leave out every sample whose acceleration straddles a control

@@ -103,8 +103,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "margin under noise (default 0; 0.05 with 20 N force noise)")
     p.add_argument("--ccp-alpha", type=float, default=None, metavar="ALPHA",
                    help="the regions' tree's cost-complexity pruning: a split must lower the Gini impurity by "
-                   "this much (default 0.01, or a description's [learner] tree_ccp_alpha; 0.03 with strong "
-                   "force noise, which splits off spurious regions)")
+                   "this much (default 0.03, or a description's [learner] tree_ccp_alpha; lower keeps smaller "
+                   "regions, which noisy Padé labels split off)")
     p.add_argument("--no-landmarks", action="store_true",
                    help="do not discover switching landmarks where a plan turns short (the plain loop)")
     p.add_argument("--overwrite", action="store_true",
@@ -199,7 +199,7 @@ def run(args: argparse.Namespace) -> int:
         if not 0.0 <= args.switch_margin < 1.0:
             raise InputError(f"--switch-margin must lie in [0, 1), got {args.switch_margin}")
         if args.ccp_alpha is not None and not (math.isfinite(args.ccp_alpha) and args.ccp_alpha >= 0):
-            raise InputError(f"--ccp-alpha must be a finite number >= 0 (0.01 by default), got {args.ccp_alpha}")
+            raise InputError(f"--ccp-alpha must be a finite number >= 0 (0.03 by default), got {args.ccp_alpha}")
         task = get_task(args.domain, plant, args.trust)
         settings = domain_settings(task, _settings(args))  # the description's [learner] / [execution]
         if args.plan_choice is not None:  # said on the command line: it wins, the default's value too

@@ -263,7 +263,10 @@ def test_the_fields_swing_from_the_command_line(tmp_path):
 
 def test_the_trees_pruning_from_the_command_line_and_a_description(tmp_path):
     """``--ccp-alpha`` reaches the run's settings and the induced regions (a pruning so strong that no
-    split is worth it leaves one region); the rig's description sets its own; a bad value is refused."""
+    split is worth it leaves one region); a description sets its own; a bad value is refused."""
+    from pathlib import Path
+
+    import qreason.domains
     from qreason.description import domain_settings
     from qreason.domains import get_task
     from qreason.records import LearnerSettings
@@ -274,9 +277,13 @@ def test_the_trees_pruning_from_the_command_line_and_a_description(tmp_path):
         assert main(["train", "--episodes", "3", "--seed", "0", "--out", str(out), "--no-progress", *flags]) == 0
         summary, model = (json.loads((out / f).read_text()) for f in ("summary.json", "model.json"))
         models[name] = (summary["settings"]["tree_ccp_alpha"], len(model["regions"]))
-    assert models["pruned"] == (0.5, 1) and models["plain"][0] == 0.01 and models["plain"][1] >= 2
-    rig = get_task("cartpole-rig")
-    assert domain_settings(rig, LearnerSettings()).tree_ccp_alpha == 0.03
+    assert models["pruned"] == (0.5, 1) and models["plain"][0] == 0.03 and models["plain"][1] >= 2
+    rig_text = (Path(qreason.domains.__file__).parent / "cartpole-rig.toml").read_text(encoding="utf-8")
+    assert "tree_ccp_alpha = 0.03" in rig_text
+    described = tmp_path / "rig-0.05.toml"
+    described.write_text(rig_text.replace("tree_ccp_alpha = 0.03", "tree_ccp_alpha = 0.05"), encoding="utf-8")
+    rig = get_task(described, trust=True)
+    assert domain_settings(rig, LearnerSettings()).tree_ccp_alpha == 0.05
     assert domain_settings(rig, LearnerSettings(tree_ccp_alpha=0.02)).tree_ccp_alpha == 0.02  # said: it wins
     assert main(["train", "--ccp-alpha", "-1", "--out", str(tmp_path / "bad"), "--no-progress"]) == 2
     assert not (tmp_path / "bad").exists()
