@@ -32,7 +32,8 @@ Variants:
   (starts up to 0.3 rad off hanging down), ``qreason-noise40`` (40 N force noise, margin 0.05),
   ``qreason-rig`` (sensor noise, one step of delay and 20 N force noise); ``qreason-offset-swing``:
   the offset plant with the field's swing (``swing_by_field``: the learner told that its starts
-  vary), ``qreason-cart20-swing`` the 20 kg cart with it; ``qreason-offset-reliable``
+  vary), ``qreason-cart20-swing`` the 20 kg cart with it (``-search``, and ``qreason-offset-search``:
+  with ``pump = "search"``, each swing turned where the goal is reached soonest); ``qreason-offset-reliable``
   and ``qreason-cart20-reliable``: the same plants with ``--plan-choice reliable``;
   ``qreason-delay2-informed`` two steps of delay with one informed experiment (``-swing``: and the
   field's swing), ``qreason-informed-swing`` the paper's plant so; under 40 N of force noise
@@ -116,6 +117,10 @@ VARIANTS = {
                                 "plant": {"cart_mass_kg": 20.0}},
     "qreason-cart20-swing": {"transitions": "hypotheses", "plan_choice": "shortest", "landmarks": True,
                              "plant": {"cart_mass_kg": 20.0}, "swing_by_field": True},
+    "qreason-cart20-search": {"transitions": "hypotheses", "plan_choice": "shortest", "landmarks": True,
+                              "plant": {"cart_mass_kg": 20.0}, "swing_by_field": True, "pump": "search"},
+    "qreason-offset-search": {"transitions": "hypotheses", "plan_choice": "shortest", "landmarks": True,
+                              "plant": {"start_offset_rad": 0.3}, "swing_by_field": True, "pump": "search"},
     "qreason-noise40": {"transitions": "hypotheses", "plan_choice": "shortest", "landmarks": True,
                         "plant": {"force_noise_n": 40.0}, "margin": 0.05},
     "qreason-noise40-m10": {"transitions": "hypotheses", "plan_choice": "shortest", "landmarks": True,
@@ -168,7 +173,8 @@ def one_run(variant: str, seed: int, episodes: int) -> dict:
     settings = replace(settings, execution=replace(settings.execution, plan_choice=cfg["plan_choice"],
                                                    hold=cfg.get("hold", "smooth"),
                                                    delay_steps=cfg.get("delay_steps", 0),
-                                                   swing_by_field=cfg.get("swing_by_field", False)))
+                                                   swing_by_field=cfg.get("swing_by_field", False),
+                                                   pump=cfg.get("pump", "single")))
     plant = cfg.get("plant")
     learner = Learner(get_task("cartpole", plant), settings)
     start = time.process_time()

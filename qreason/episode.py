@@ -13,8 +13,7 @@ there: the executor holds it, correcting overshoots, until the state strays beyo
 band, when a new plan is made (the paper's Figure 4). The hold is smooth by default
 (``ExecutionSettings.hold``, :meth:`~qreason.executor.Executor.hold`): the least control the field
 says brings position and speed to the goal together, where that lies within the control's limits;
-elsewhere (a fast arrival) the qualitative action at full scale brakes. On the goal's circular
-positions the field may say which way round a swing goes and when it turns (:mod:`qreason.swingway`).
+elsewhere (a fast arrival) the full-scale action brakes; the field's swing: :mod:`qreason.swingway`.
 
 >>> # trace = PlannedEpisode(task, space, model, planner, executor, ExecutionSettings(), rng).run()
 """
@@ -119,7 +118,8 @@ class PlannedEpisode:
         self.hold_band = [(self.names.index(n), domain.goal[n], limit, space.period_of(n))
                           for n, limit in task.hold_exit.items()]  # (column, goal, limit, period or 0)
         self.creeping = creeping_transitions(space) if settings.bar_creeping else set()
-        self.way = SwingWay(space, executor, self.hold, task.hold_exit) if settings.swing_by_field else None
+        by_field = settings.swing_by_field
+        self.way = SwingWay(space, executor, self.hold, task.hold_exit, settings.pump) if by_field else None
         self.turned_in: str | None = None  # where the swing was turned since the goal ("": left since)
         self.turned: set[Pair] = set()  # the steps turned there
         assert settings.stuck_s is not None
@@ -247,12 +247,12 @@ class PlannedEpisode:
 
     def _turn(self, t: int) -> None:
         """Where the field says the swing in force turns now (:class:`SwingWay`) and a plan goes on without
-        the step: end it as ``turned`` (barred, no failure), plan from here. One swing's turns until the
-        goal: each step once, in the state of the first (turning short again proves the field wrong)."""
+        the step: end it as ``turned`` (barred, no failure), plan from here. A swing's turns: each step once,
+        in the state of the first (turning short again proves the field wrong); once it swings back, anew."""
         assert self.plan is not None and self.record is not None and self.way is not None
         pair = (self.plan.states[self.idx], self.plan.states[self.idx + 1])
-        if self.turned_in not in (None, self.current):
-            self.turned_in = ""  # moved on since: no more turns until the goal
+        if self.turned_in not in (None, self.current):  # moved on since: no more turns till it swings back
+            self.turned_in = None if self.way.swung_back(self._values(self.now)) else ""
         if self.turned_in in (None, self.current) and pair not in self.turned and self.way.turns(
                 pair, self._values(self.now)) and self.planner.plans(
                 self.current, self.goal_name, self.settings.depth, barred=sorted(self.barred | {pair})):

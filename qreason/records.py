@@ -26,6 +26,8 @@ PLAN_CHOICES = ("shortest", "uniform", "reliable")
 
 #: How a reached goal is held (:attr:`ExecutionSettings.hold`).
 HOLDS = ("smooth", "bang-bang")
+#: How the field's swing turns a pump's swings (:attr:`ExecutionSettings.pump`).
+PUMPS = ("single", "search")
 
 __all__ = ["EXPERIMENT_MODES", "HOLDS", "Goal", "Pair", "TRANSITION_MODES", "ExecutionSettings", "LearnerSettings",
            "PlanRecord", "EpisodeTrace", "EpisodeSummary"]
@@ -75,6 +77,12 @@ class ExecutionSettings:
         where the other way is in reach sooner, turns now (``turned``, no failure counted); a step
         still on its way by the field is not stuck. For random starts, where no one plan is kept
         and tuned (Pendulum-v1, README).
+    :param pump: with ``swing_by_field``, how a pump's swings are turned: ``single`` (each swing
+        pushed on until it turns by itself, or turned early where the goal is then in reach
+        straight back: the earliest such turn) or ``search`` (each swing turned where the goal is
+        reached soonest, for a way straight back or for another pump: dynamic programming over the
+        swings' rest points, :mod:`qreason.pump`; where the push is weak against gravity, a heavy
+        cart's, it pumps the way the optimal control does).
     :param hold: how the goal is held once reached: ``smooth`` (the control the acceleration
         field says brings position and speed to the goal together, critically damped; where that
         control lies beyond the limits, the qualitative action at full scale: no full-scale
@@ -101,6 +109,7 @@ class ExecutionSettings:
     bar_creeping: bool = False
     capture: bool = True
     swing_by_field: bool = False
+    pump: str = "single"
     hold: str = "smooth"
     delay_steps: int = 0
     explore_repeats: int | None = None
@@ -111,6 +120,8 @@ class ExecutionSettings:
             raise InputError(f"explore_repeats must be a whole number >= 0 (0: never), got {self.explore_repeats!r}")
         if self.hold not in HOLDS:
             raise InputError(f"hold must be one of {', '.join(HOLDS)}, got {self.hold!r}")
+        if self.pump not in PUMPS:
+            raise InputError(f"pump must be one of {', '.join(PUMPS)}, got {self.pump!r}")
         if self.bars_last not in ("episode", "next_step"):
             raise InputError(f"bars_last must be episode or next_step, got {self.bars_last!r}")
         if self.plan_choice not in PLAN_CHOICES:

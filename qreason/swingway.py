@@ -31,6 +31,12 @@ for four decisions of a planned episode:
 - **on its way**: a plan step that has taken longer than the stuck limit is not ended while the
   field says the swing still reaches the goal's value the way it moves (a slow last climb).
 
+With ``ExecutionSettings.pump = "search"`` the pump and the turn ask :class:`~qreason.pump.PumpSearch`
+instead: each swing is turned where the goal's value is reached soonest, for a way straight back
+or for another pump (dynamic programming over the swings' rest points), the plans kept go the way
+that arrives soonest also where a way is in reach, and a swing turned may be turned again once it
+swings back (each of a pump's swings); ``single``, the default, is the rule above.
+
 A position on a line is left alone: there the way back does not lead to the same value.
 
 >>> # way = SwingWay(space, executor, goal_hold(task, space.planned), task.hold_exit)
@@ -45,54 +51,18 @@ from qreason.acceleration import AccelerationField
 from qreason.executor import Chain, Executor, StepGoal
 from qreason.plans import Plan, PlanStep
 from qreason.priority import time_to_position, turn_point
-from qreason.records import Pair
+from qreason.pump import PUMP_SWINGS, PumpSearch, swing_path
+from qreason.records import PUMPS, Pair
 from qreason.statespace import QualitativeState, StateSpace
 from qreason.targets import step_goal
 
-__all__ = ["SwingWay", "swing_path", "swing_end", "stop_distance", "FINE_BINS", "PUMP_SWINGS"]
+__all__ = ["SwingWay", "swing_path", "swing_end", "stop_distance", "FINE_BINS", "PUMP_SWINGS", "PUMPS"]
 
 #: the field is read on this many times finer bins, its lines interpolated between bin centres
 FINE_BINS = 5
-#: the swings a pump's arrival is looked ahead for (:meth:`SwingWay.pump_time`)
-PUMP_SWINGS = 4
-#: a swing is tried turned every this many of its sub-steps on the learner's own bins, then every
-#: fourth one around the soonest on the fine field (:meth:`SwingWay.pump_time`)
+#: ``single``: a swing is tried turned every this many of its sub-steps on the learner's own bins,
+#: then every fourth one around the soonest on the fine field (:meth:`SwingWay.pump_time`)
 CHECK_EVERY = 16
-
-
-def swing_path(field: AccelerationField, position: float, velocity: float, direction: int, top_speed: float,
-               max_time_s: float = 20.0, steps_per_bin: int = 4) -> Iterator[tuple[float, float, float]]:
-    """The points a swing pushed in ``direction`` as hard as the field allows passes, as ``(time,
-    position, speed towards direction)`` after every sub-step of about ``1 / steps_per_bin`` of a
-    bin (a circular position wrapped into its range): moving the other way it stops first, then it
-    goes on until its speed that way falls to zero again; that turn is the last point, with speed
-    ``0.0``. The walk ends without one where it goes a whole period (over the top) or ``max_time_s``.
-
-    >>> # [x for _, x, w in swing_path(field, math.radians(170), 0.0, +1, 8.0) if w == 0.0]  # the turn
-    """
-    table = field.reachable_table(direction)
-    x, w, t, travelled = position, direction * velocity, 0.0, 0.0  # w: the speed towards direction
-    limit = field.period if field.period is not None else math.inf
-    moved_on = w > 0.0
-    while travelled < limit and t < max_time_s:
-        dt = field.bin_width / steps_per_bin / max(abs(w), 0.5)
-        before, w = w, min(w + table[field.bin_of(x)] * dt, top_speed)
-        if w > 0.0:
-            moved_on = True
-        elif moved_on:  # the rest of the way to the turn, at this sub-step's deceleration
-            rate = (before - w) / dt
-            yield t + before / rate, _wrapped(field, x + direction * before * before / (2.0 * rate)), 0.0
-            return
-        step = 0.5 * (before + w) * dt  # constant acceleration over the sub-step
-        x += direction * step
-        travelled += abs(step)
-        t += dt
-        yield t, _wrapped(field, x), w
-
-
-def _wrapped(field: AccelerationField, x: float) -> float:
-    """``x`` wrapped into a circular field's range (as it is on a linear one)."""
-    return x if field.period is None else field.low + (x - field.low) % field.period
 
 
 def swing_end(field: AccelerationField, position: float, velocity: float, direction: int, top_speed: float,
@@ -140,8 +110,10 @@ class SwingWay:
     """
 
     def __init__(self, space: StateSpace, executor: Executor, hold: StepGoal,
-                 hold_exit: Mapping[str, float] | None = None) -> None:
-        self.space, self.executor, self.hold = space, executor, hold
+                 hold_exit: Mapping[str, float] | None = None, mode: str = "single") -> None:
+        if mode not in PUMPS:
+            raise ValueError(f"pump must be one of {', '.join(PUMPS)}, got {mode!r}")
+        self.space, self.executor, self.hold, self.mode = space, executor, hold, mode
         self.speed_limits = {name: limit for name, limit in (hold_exit or {}).items() if name in hold.velocities}
         self.chains: dict[str, tuple[Chain, float, AccelerationField]] = {}  # position -> chain, target, fine field
         for name, (target, _) in hold.positions.items():
@@ -149,6 +121,8 @@ class SwingWay:
             if chain is not None and chain.period is not None and chain.position in executor.fields:
                 self.chains[name] = (chain, target, executor.fields[chain.position].refined(FINE_BINS))
         self._steps: dict[Pair, StepGoal] = {}
+        self._pumps: dict[str, PumpSearch] = {}
+        self._turned_moving: dict[str, int] = {}  # the way the position moved where it was last turned
 
     def _time(self, name: str, x: float, v: float, direction: int, within_s: float | None = None,
               coarse: bool = False) -> float:
@@ -203,16 +177,16 @@ class SwingWay:
 
     def pump(self, candidates: Sequence[Plan], values: Mapping[str, float], current: str = "",
              plans_from: Callable[[str], Sequence[Plan]] | None = None) -> list[Plan]:
-        """The candidates whose first move goes the way a pump should start (:meth:`pump_way`), for
-        every circular position neither way in reach. Where none goes that way and the position is
+        """The candidates whose first move goes the way that arrives soonest, straight there or pumped
+        (:meth:`pump_way`), for every circular position. Where none goes that way and the position is
         at rest in ``current`` (the shortest plans all swing through the bottom first; the back-swing
         up the side a start is on is a longer path in the state space), the plans that set it moving
         that way and go on as ``plans_from`` that state plans, moving it that way first too; all the
         candidates where there are none."""
         kept = list(candidates)
         for name, ways in self.ways(values).items():
-            if any(math.isfinite(t) for _, t, _ in ways):
-                continue
+            if self.mode == "single" and any(math.isfinite(t) for _, t, _ in ways):
+                continue  # a way in reach: the plans go as they please (the search keeps the soonest way)
             way = self.pump_way(values, name)
             going = [p for p in kept if self.direction(p, name) == way]
             if not going and plans_from is not None and way:
@@ -223,22 +197,6 @@ class SwingWay:
             if going:
                 kept = going
         return kept
-
-    def _turned(self, name: str, points: Sequence[tuple[float, float, float]], tried: Iterable[int], direction: int,
-                within_s: float, coarse: bool = False) -> tuple[float, int]:
-        """The soonest arrival at the goal's value of ``name`` turning at one of the ``tried`` points
-        of a swing (``(time, position, speed towards direction)``), braking then going the other
-        way, and that point's index (``within_s`` and -1 where none arrives sooner)."""
-        best, at = within_s, -1
-        for i in tried:
-            if i >= len(points):
-                break
-            t, x, w = points[i]
-            if t < best:
-                arrival = t + self._time(name, x, direction * w, -direction, best - t, coarse)
-                if arrival < best:
-                    best, at = arrival, i
-        return best, at
 
     def _set_moving(self, current: str, velocity: str, way: int) -> str | None:
         """The state next to ``current`` where ``velocity``, at rest there, has its neighbouring value
@@ -274,6 +232,21 @@ class SwingWay:
 
     def pump_time(self, values: Mapping[str, float], name: str, direction: int, within_s: float = math.inf) -> float:
         """The field's soonest arrival at the goal's value of ``name`` by a pump that pushes first in
+        ``direction`` (``inf``: not within the time cap; only arrivals sooner than ``within_s`` are
+        looked for). ``single`` (:attr:`mode`): each of up to :data:`PUMP_SWINGS` swings pushed on
+        until it turns by itself, or turned early where the goal's value is then in reach straight
+        back; ``search``: each swing turned where that arrives soonest, for a way straight back or
+        for another pump (:class:`~qreason.pump.PumpSearch`). A back-swing up the side a start is
+        already on can beat one through the bottom that ends higher."""
+        if self.mode == "single":
+            return self._single_pump_time(values, name, direction, within_s)
+        chain = self.chains[name][0]
+        best = self._pump(name).soonest(values[name], values[chain.velocity], direction, within_s)
+        return best if best < within_s else math.inf
+
+    def _single_pump_time(self, values: Mapping[str, float], name: str, direction: int,
+                          within_s: float = math.inf) -> float:
+        """``single``: the field's soonest arrival at the goal's value of ``name`` by a pump that pushes first in
         ``direction``: each of up to :data:`PUMP_SWINGS` swings pushed on until it turns by itself,
         or turned early (braking, then the other way as hard as the field allows) where the goal's
         value is then in reach soonest (``inf``: not within the time cap). A back-swing up the side
@@ -304,6 +277,32 @@ class SwingWay:
             best = min(best, start + self._time(name, x, 0.0, d, best - start))
         return best if best < within_s else math.inf
 
+    def _turned(self, name: str, points: Sequence[tuple[float, float, float]], tried: Iterable[int], direction: int,
+                within_s: float, coarse: bool = False) -> tuple[float, int]:
+        """The soonest arrival at the goal's value of ``name`` turning at one of the ``tried`` points
+        of a swing (``(time, position, speed towards direction)``), braking then going the other
+        way, and that point's index (``within_s`` and -1 where none arrives sooner)."""
+        best, at = within_s, -1
+        for i in tried:
+            if i >= len(points):
+                break
+            t, x, w = points[i]
+            if t < best:
+                arrival = t + self._time(name, x, direction * w, -direction, best - t, coarse)
+                if arrival < best:
+                    best, at = arrival, i
+        return best, at
+
+    def _pump(self, name: str) -> PumpSearch:
+        """The pump search of ``name`` on the fine field (made once: the field is the episode's)."""
+        pump = self._pumps.get(name)
+        if pump is None:
+            chain, target, fine = self.chains[name]
+            pump = self._pumps[name] = PumpSearch(
+                fine, target, lambda x, v, d, within: self._time(name, x, v, d, within),
+                self.executor.top_speeds[chain.velocity], self.executor.max_time_s)
+        return pump
+
     def on_way(self, values: Mapping[str, float]) -> bool:
         """Whether the field says every circular position of the goal reaches its value the way it moves."""
         for name, (chain, _, _) in self.chains.items():
@@ -314,15 +313,46 @@ class SwingWay:
 
     def turns(self, pair: Pair, values: Mapping[str, float]) -> bool:
         """Whether the swing along plan step ``pair`` should turn now: on some circular position the
-        step travels the way the position moves, the field says the goal's value is out of reach
-        that way, and in reach the other way (braking first) sooner than after the swing has turned
-        by itself (:func:`~qreason.priority.turn_point`, then back from rest)."""
+        step travels the way the position moves, and (``search``) turning now, pushing the other way
+        and pumping on from where the swing comes to rest, arrives at the goal's value no later than
+        pushing on does, straight there or turned later (:class:`~qreason.pump.PumpSearch`);
+        ``single``: :meth:`_single_turns`."""
+        if self.mode == "single":
+            return self._single_turns(pair, values)
+        for name, x, v, moving in self._travelled(pair, values):
+            pump = self._pump(name)
+            now = pump.turned_now(x, v, moving)
+            if math.isfinite(now) and pump.soonest(x, v, moving, now, later=True, any_sooner=True) >= now:
+                self._turned_moving = {name: moving}
+                return True
+        return False
+
+    def _travelled(self, pair: Pair, values: Mapping[str, float]) -> Iterator[tuple[str, float, float, int]]:
+        """The circular positions that plan step ``pair`` travels the way they move, as ``(name,
+        position, velocity, the way it moves)``."""
         step = self.step(pair)
-        for name, (chain, _, fine) in self.chains.items():
+        for name, (chain, _, _) in self.chains.items():
             x, v = values[name], values[chain.velocity]
             moving = 1 if v > 0.0 else -1 if v < 0.0 else 0
-            if moving == 0 or step.positions.get(name, (0.0, 0))[1] != moving:
-                continue
+            if moving != 0 and step.positions.get(name, (0.0, 0))[1] == moving:
+                yield name, x, v, moving
+
+    def swung_back(self, values: Mapping[str, float]) -> bool:
+        """Whether the position last turned (:meth:`turns`) now moves the other way: that swing is
+        over, and the next one may be turned once more (a pump turns each of its swings)."""
+        back = bool(self._turned_moving) and all(
+            values[self.chains[name][0].velocity] * moving < 0.0 for name, moving in self._turned_moving.items())
+        if back:
+            self._turned_moving = {}
+        return back
+
+    def _single_turns(self, pair: Pair, values: Mapping[str, float]) -> bool:
+        """``single``: whether the swing along plan step ``pair`` should turn now: on some circular
+        position the step travels the way the position moves, the field says the goal's value is out of reach
+        that way, and in reach the other way (braking first) sooner than after the swing has turned
+        by itself (:func:`~qreason.priority.turn_point`, then back from rest)."""
+        for name, x, v, moving in self._travelled(pair, values):
+            chain, _, fine = self.chains[name]
             if math.isfinite(self._time(name, x, v, moving)):
                 continue
             back = self._time(name, x, v, -moving)

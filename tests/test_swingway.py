@@ -171,12 +171,15 @@ def test_a_slow_start_near_the_bottom_pumps_with_fewer_half_swings(start):
 class _AlwaysTurn:
     """A SwingWay that says every swing should turn (and nothing else)."""
 
-    def __init__(self, space, executor, hold, hold_exit=None) -> None:
+    def __init__(self, space, executor, hold, hold_exit=None, mode="single") -> None:
         self.asked = 0
 
     def turns(self, pair, values) -> bool:
         self.asked += 1
         return True
+
+    def swung_back(self, values) -> bool:  # the single turn's rule: no swing ever ends
+        return False
 
     def pump(self, candidates, values, *plans_from):
         return list(candidates)
@@ -208,6 +211,30 @@ def test_one_turn_until_the_goal_a_swing_turned_that_turns_short_again_is_not_tu
     assert trace.plans[3].plan["states"][:2] == [S2, S1] and outcomes[3] != "turned"  # back in S1: no turn
     assert "turned" not in outcomes[3:] and trace.failures == [(S1, "0/pos")]
     assert planner.queries[1] == {(S1, "0/pos")}  # the turned step is barred for the next plan
+
+
+class _TurnEachSwing(_AlwaysTurn):
+    """Every swing should turn, and every step is a new swing (the search's pump: each swing turned)."""
+
+    def swung_back(self, values) -> bool:
+        return True
+
+
+def test_a_swing_that_swung_back_may_be_turned_again(monkeypatch):
+    """As above, but the way says the swing turned has swung back: once the system leaves the state of
+    the first turn, the next plan's step may be turned too (the search turns each swing of a pump)."""
+    import qreason.episode
+    from qreason.records import ExecutionSettings
+    from tests.test_pendulum import S1, S2, _Planner
+    from tests.test_pendulum import _episode as scripted_episode
+
+    monkeypatch.setattr(qreason.episode, "SwingWay", _TurnEachSwing)
+    planner = _Planner([[S1, "0/pos", "0/zero"], [S1, "0..180/pos", "0/zero"], [S1, "0/pos", "0/zero"],
+                        [S2, S1, "0..180/neg", "0/zero"], [S1, "0/zero"], [S1, "0/zero"]], repeat_last=True)
+    script = [(-1.5, 0.5), (-1.5, 0.5), (-1.5, 0.0), (-1.5, 0.5), (-1.5, 0.5), (-1.5, 0.5), (-1.5, 0.5)]
+    outcomes = [p.outcome for p in scripted_episode(ExecutionSettings(swing_by_field=True, pump="search"), planner,
+                                                    script).plans]
+    assert outcomes[:2] == ["turned", "turned"] and "turned" in outcomes[3:]  # turned again after leaving S1
 
 
 def test_a_turn_at_the_first_step_plans_instead_of_following_the_remembered_plan_again(monkeypatch):

@@ -88,6 +88,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="shortest: uniform among the shortest plans (the default, unless the domain's description "
                    "sets another); uniform: among all up to DEPTH; reliable: among the plans of least expected "
                    "steps, a failed try of a step costing failure_cost_steps (6) more")
+    p.add_argument("--pump", choices=["single", "search"], default=None,
+                   help="with --swing-by-field, how a pump's swings are turned: single (the earliest turn from "
+                   "which the goal is in reach straight back, default) or search (each swing turned where the "
+                   "goal is reached soonest, for another pump too: a heavy cart's pole)")
     p.add_argument("--hold", choices=["smooth", "bang-bang"], default="smooth",
                    help="how the goal is held once reached: smooth (the least control the acceleration field says "
                    "brings it back, default) or bang-bang (the qualitative action at full scale)")
@@ -144,7 +148,8 @@ def _settings(args: argparse.Namespace):
         raise InputError(f"--delay-steps takes a whole number >= 0 or auto, got {args.delay_steps!r}")
     execution = ExecutionSettings(depth=args.depth, plan_choice=args.plan_choice or "shortest", hold=args.hold,
                                   delay_steps=0 if auto else int(args.delay_steps),
-                                  explore_repeats=args.explore_repeats, swing_by_field=args.swing_by_field)
+                                  explore_repeats=args.explore_repeats, swing_by_field=args.swing_by_field,
+                                  pump=args.pump or "single")
     return LearnerSettings(seed=args.seed, experimentation=args.experimentation or 3, transitions=args.transitions,
                            execution=execution, rules_dir=args.rules, discover_landmarks=not args.no_landmarks,
                            switch_margin=args.switch_margin, max_experimentation=args.max_experimentation,
