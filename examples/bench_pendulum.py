@@ -48,8 +48,9 @@ class _RecordingPlant:
         return self.plant.step(controls)
 
 
-def one_run(seed: int, episodes: int) -> dict:
-    """Train one seed; return its returns, successes, episode kinds, start states and CPU time."""
+def one_run(seed: int, episodes: int, pump: str = "single") -> dict:
+    """Train one seed (the description's settings, the field's pump ``pump``); return its returns,
+    successes, episode kinds, start states and CPU time."""
     from qreason.domainfile import domain_settings
     from qreason.domains import get_task
     from qreason.learner import Learner, LearnerSettings
@@ -57,7 +58,8 @@ def one_run(seed: int, episodes: int) -> dict:
     task = get_task("pendulum")
     plant = _RecordingPlant(task.make_plant())
     task = dataclasses.replace(task, make_plant=lambda: plant)
-    learner = Learner(task, domain_settings(task, LearnerSettings(seed=seed)))
+    settings = domain_settings(task, LearnerSettings(seed=seed))
+    learner = Learner(task, dataclasses.replace(settings, execution=dataclasses.replace(settings.execution, pump=pump)))
     start = time.process_time()
     kinds, success, returns, cpu = [], [], [], []
     for _ in range(episodes):
@@ -161,12 +163,14 @@ def main() -> None:
     parser.add_argument("--seed-start", "--first-seed", dest="first_seed", type=int, default=0,
                         help="the first seed (0); e.g. 100 for seeds never developed on")
     parser.add_argument("--episodes", type=int, default=40, help="episodes per run, 3 random ones first (40)")
+    parser.add_argument("--pump", choices=("single", "search"), default="single",
+                        help="how the field's swing turns a pump's swings (the description's single; README)")
     parser.add_argument("--grid", default="401x321x41", help="DP grid: theta x theta_dot x torques (401x321x41)")
     args = parser.parse_args()
     seeds = range(args.first_seed, args.first_seed + args.seeds)
     runs = []
     for seed in seeds:
-        run = one_run(seed, args.episodes)
+        run = one_run(seed, args.episodes, args.pump)
         runs.append(run)
         late = run["returns"][args.episodes // 2 :]
         print(f"seed {seed}: late mean return {np.mean(late):.1f}, {run['cpu_s']:.1f} s CPU", flush=True)
