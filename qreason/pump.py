@@ -28,7 +28,7 @@ point itself (near the edge of reach a degree decides).
 
 Soonest is not always best: on the paper's cart-pole from an offset start the soonest back-swing
 is a bigger one than the earliest turn that arrives (``single``), and its faster swing scores
-about 0.11 worse on the reward, which counts the speed too (README). So ``search`` is a setting
+about 0.15 worse on the reward, which counts the speed too (README). So ``search`` is a setting
 (``ExecutionSettings.pump``) for a push weak against gravity, and ``single`` the default.
 """
 
@@ -40,7 +40,6 @@ from collections.abc import Callable, Iterator
 import numpy as np
 
 from qreason.acceleration import AccelerationField
-from qreason.priority import _walk_at
 
 __all__ = ["PumpSearch", "swing_path", "wrapped", "PUMP_SWINGS", "TURN_EVERY"]
 
@@ -48,6 +47,8 @@ __all__ = ["PumpSearch", "swing_path", "wrapped", "PUMP_SWINGS", "TURN_EVERY"]
 PUMP_SWINGS = 4
 #: a swing is tried turned at every this many of the field's bin edges
 TURN_EVERY = 2
+#: a position this close to a bin edge (in bins) is on it
+ON_EDGE = 1e-9
 
 #: ``arrive(x, v, direction, within_s)``: the field's time to the goal's value (``inf``: out of reach)
 Arrive = Callable[[float, float, int, float], float]
@@ -130,16 +131,33 @@ class PumpSearch:
         return min(self.arrive(x, 0.0, direction, min(by_grid, self.cap)), by_grid)
 
     def _walk_at(self, x: np.ndarray, direction: int) -> tuple[np.ndarray, np.ndarray]:
-        """Each ``x``'s bin moving ``direction`` and the way to its far edge (vectorised ``_walk_at``)."""
+        """Each ``x``'s bin moving ``direction`` and the way to its far edge; a position within
+        :data:`ON_EDGE` bins of an edge is on it (a walk that stepped to an edge lands a rounding
+        error short of it, and would take a step of nothing into the bin it just left)."""
         field = self.field
         rel = (x - field.low) / field.bin_width
+        near = np.round(rel)
+        rel = np.where(np.abs(rel - near) <= ON_EDGE, near, rel)
         k = np.floor(rel)
         frac = rel - k
         if direction < 0:
-            on_edge = frac <= 1e-12
+            on_edge = frac <= 0.0
             k, frac = np.where(on_edge, k - 1, k), np.where(on_edge, 1.0, frac)
         edge = (1.0 - frac) if direction > 0 else frac
         return k.astype(int) % field.bins, np.maximum(edge * field.bin_width, 1e-12)
+
+    def _walk_one(self, x: float, direction: int) -> tuple[int, float]:
+        """:meth:`_walk_at` for one position."""
+        field = self.field
+        rel = (x - field.low) / field.bin_width
+        if abs(rel - round(rel)) <= ON_EDGE:
+            rel = float(round(rel))
+        k = math.floor(rel)
+        frac = rel - k
+        if direction < 0 and frac <= 0.0:
+            k, frac = k - 1, 1.0
+        edge = (1.0 - frac) if direction > 0 else frac
+        return k % field.bins, max(edge * field.bin_width, 1e-12)
 
     def _grid(self) -> dict[int, dict[int, np.ndarray]]:
         """The soonest arrival by a pump of at most ``k`` swings from rest at every bin edge, both
@@ -163,6 +181,7 @@ class PumpSearch:
                 ended = np.where(end_t > 0.0, end_t + back[np.round((np.nan_to_num(end_x, nan=0.0) - field.low)
                                                                   / field.bin_width).astype(int) % n], np.inf)
                 pumped[d] = np.minimum(best, np.nan_to_num(ended, nan=np.inf, posinf=np.inf))
+                pumped[d] = np.where(pumped[d] <= self.cap, pumped[d], np.inf)
                 later[d] = np.minimum(arrive[d], pumped[d])
             values, out[k] = later, pumped
         return out
@@ -176,8 +195,8 @@ class PumpSearch:
         n = len(rest)
         x, v, t = rest.copy(), np.zeros(n), np.zeros(n)
         travelled, left = np.zeros(n), ((self.target - rest) * d) % period
-        arrive, end_t, end_x = np.full(n, np.inf), np.zeros(n), np.full(n, np.nan)
-        alive = np.ones(n, dtype=bool)
+        arrive, end_t, end_x = np.where(left <= 0.0, 0.0, np.inf), np.zeros(n), np.full(n, np.nan)
+        alive = left > 0.0  # at rest on the goal's value: arrived
         cand_t, cand_x, cand_v = [], [], []
         for step in range(field.bins + 1):
             if not alive.any():
@@ -246,15 +265,18 @@ class PumpSearch:
         return stop_t, stop_x
 
     # -- a query in mid-swing -------------------------------------------------------------------
-    def soonest(self, x: float, v: float, direction: int, within_s: float = math.inf, *, later: bool = False,
+    def soonest(self, x: float, v: float, direction: int, within_s: float = math.inf, *,
                 any_sooner: bool = False, swings: int | None = None) -> float:
         """The soonest arrival from ``(x, v)`` pushed first in ``direction``: straight there, or the
-        swing turned at one of its bin edges (or at its own turn) and pumped on from where it stops
-        (``within_s`` where nothing arrives sooner). ``later``: the swing is not turned before its
-        first tried edge (what pushing on can still do); ``any_sooner``: the first arrival found
+        swing turned at one of its bin edges ahead (the first :attr:`every` edges on: turning now is
+        :meth:`turned_now`) or at its own turn, and pumped on from where it stops (``within_s`` where
+        nothing arrives sooner; ``inf`` past the time cap). ``any_sooner``: the first arrival found
         sooner than ``within_s`` is returned (enough to know that there is one); ``swings``: at
         most this many swings, the one under way included (default :attr:`swings`)."""
-        k = self.swings if swings is None else swings
+        best = self._soonest(x, v, direction, within_s, any_sooner, self.swings if swings is None else swings)
+        return best if best <= self.cap else math.inf
+
+    def _soonest(self, x: float, v: float, direction: int, within_s: float, any_sooner: bool, k: int) -> float:
         best = min(self.arrive(x, v, direction, within_s), within_s)
         if (any_sooner and best < within_s) or k <= 1:
             return best
@@ -265,7 +287,7 @@ class PumpSearch:
             if t >= best:
                 break
             if w > 0.0:
-                if (i + 1) % self.every or (later and i + 1 < self.every):
+                if (i + 1) % self.every:
                     continue
                 stop = self.stop(at, w, direction)
                 if stop is not None:
@@ -282,7 +304,8 @@ class PumpSearch:
         one under way included)."""
         k = self.swings if swings is None else swings
         stop = self.stop(x, moving * v, moving) if k > 1 else None
-        return math.inf if stop is None else stop[0] + self.value(stop[1], -moving, k - 1)
+        best = math.inf if stop is None else stop[0] + self.value(stop[1], -moving, k - 1)
+        return best if best <= self.cap else math.inf
 
     def _pushed(self, x: float, v: float, d: int) -> Iterator[tuple[float, float, float]]:
         """A swing from ``x`` at speed ``v >= 0`` towards ``d`` pushed on: ``(time, position, speed)``
@@ -291,7 +314,7 @@ class PumpSearch:
         t = travelled = 0.0
         period = float(field.period)  # type: ignore[arg-type]
         while t <= self.cap and travelled < period:
-            b, edge = _walk_at(field.low, field.bin_width, field.bins, True, x, d)
+            b, edge = self._walk_one(x, d)
             a = float(table[b])
             v2 = v * v + 2.0 * a * edge
             if v2 <= 0.0:
@@ -310,7 +333,7 @@ class PumpSearch:
         t = travelled = 0.0
         period = float(field.period)  # type: ignore[arg-type]
         while speed > 0.0:
-            b, edge = _walk_at(field.low, field.bin_width, field.bins, True, x, moving)
+            b, edge = self._walk_one(x, moving)
             a = -float(brake[b])  # the acceleration towards ``moving`` while pushed the other way
             v2 = speed * speed + 2.0 * a * edge
             if v2 <= 0.0:

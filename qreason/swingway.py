@@ -322,7 +322,7 @@ class SwingWay:
         for name, x, v, moving in self._travelled(pair, values):
             pump = self._pump(name)
             now = pump.turned_now(x, v, moving)
-            if math.isfinite(now) and pump.soonest(x, v, moving, now, later=True, any_sooner=True) >= now:
+            if math.isfinite(now) and pump.soonest(x, v, moving, now, any_sooner=True) >= now:
                 self._turned_moving = {name: moving}
                 return True
         return False

@@ -132,6 +132,21 @@ def test_the_pump_setting_is_checked_and_reaches_the_run(tmp_path):
     with pytest.raises(SystemExit) as bad:
         main(["train", "--pump", "soonest", "--out", str(tmp_path / "bad"), "--no-progress"])
     assert bad.value.code == 2 and not (tmp_path / "bad").exists()
+    # a description's pump, and the command line's over it (its default's value too)
+    from pathlib import Path
+
+    import qreason.domains
+
+    text = (Path(qreason.domains.__file__).parent / "pendulum.toml").read_text(encoding="utf-8")
+    assert text.count("swing_by_field = true") == 1
+    described = tmp_path / "pendulum-search.toml"
+    described.write_text(text.replace("swing_by_field = true", 'swing_by_field = true\npump = "search"'),
+                         encoding="utf-8")
+    for flags, expected in (([], "search"), (["--pump", "single"], "single")):
+        out = tmp_path / f"described-{expected}"
+        assert main(["train", "--domain", str(described), "--trust", "--episodes", "3", "--out", str(out),
+                     "--no-progress", *flags]) == 0
+        assert json.loads((out / "summary.json").read_text())["settings"]["execution"]["pump"] == expected
 
 
 def test_the_20_kg_cart_pumps_as_the_optimal_control_does():
@@ -149,3 +164,29 @@ def test_the_20_kg_cart_pumps_as_the_optimal_control_does():
         rewards = [learner.run_episode().reward for _ in range(24)]
         late[mode] = sum(rewards[16:]) / 8
     assert late["search"] > -2.64 and late["search"] > late["single"] + 0.2
+
+
+def test_the_grid_and_the_walks_agree_both_ways_round():
+    """The field is mirror-symmetric (15 sin(theta), push 6 cos(theta)): the soonest arrival from rest
+    at x pushed +1 is the one from -x pushed -1, on the grid and in the walks; and a swing's stop,
+    walked one at a time, is where the grid's vectorised walk puts it (a walk that lands a rounding
+    error short of a bin edge must not lose a step there)."""
+    search = _search(6.0)
+    for deg in (0.0, 30.0, 95.0, 147.0, 170.0, 179.0):
+        x = math.radians(deg)
+        for k in (2, 3, 4):
+            a, b = search.value(x, +1, k), search.value(-x, -1, k)
+            assert a == pytest.approx(b, abs=1e-9) or a == b == math.inf
+    rng = np.random.default_rng(0)
+    xs, ws = rng.uniform(-math.pi, math.pi, 400), rng.uniform(0.0, 6.0, 400)
+    for d in (1, -1):
+        grid_t, grid_x = search._stops(xs, ws, d)
+        for x, w, gt, gx in zip(xs, ws, grid_t, grid_x, strict=True):
+            one = search.stop(float(x), float(w), d)
+            if one is None:
+                assert not math.isfinite(gt)
+            else:
+                assert gt == pytest.approx(one[0], abs=1e-9)
+                assert math.cos(gx - one[1]) == pytest.approx(1.0, abs=1e-12)
+    with_cap = PumpSearch(search.field, 0.0, search.arrive, 100.0, 1.6)  # no pump arrives within 1.6 s
+    assert with_cap.value(BOTTOM, +1) == math.inf and with_cap.soonest(BOTTOM, 0.0, +1) == math.inf

@@ -207,9 +207,9 @@ def run(args: argparse.Namespace) -> int:
             raise InputError(f"--ccp-alpha must be a finite number >= 0 (0.03 by default), got {args.ccp_alpha}")
         task = get_task(args.domain, plant, args.trust)
         settings = domain_settings(task, _settings(args))  # the description's [learner] / [execution]
-        if args.plan_choice is not None:  # said on the command line: it wins, the default's value too
-            settings = dataclasses.replace(settings, execution=dataclasses.replace(
-                settings.execution, plan_choice=args.plan_choice))
+        said = {k: v for k, v in (("plan_choice", args.plan_choice), ("pump", args.pump)) if v is not None}
+        if said:  # said on the command line: it wins, the default's value too
+            settings = dataclasses.replace(settings, execution=dataclasses.replace(settings.execution, **said))
         fixed = (getattr(task, "settings", None) or {}).get("learner", {})
         if args.experimentation is None and settings.experiments == "informed" and "experimentation" not in fixed:
             settings = dataclasses.replace(settings, experimentation=1)  # one informed episode unless told
