@@ -121,7 +121,7 @@ class PlannedEpisode:
         by_field = settings.swing_by_field
         self.way = SwingWay(space, executor, self.hold, task.hold_exit, settings.pump) if by_field else None
         self.turned_in: str | None = None  # where the swing was turned since the goal ("": left since)
-        self.turned: set[Pair] = set()  # the steps turned there
+        self.turned, self.barred = set[Pair](), set[Pair]()  # the steps turned there; those barred
         assert settings.stuck_s is not None
         self.stuck_steps = max(1, int(round(settings.stuck_s / domain.dt_s)))
         self.goals: dict[Pair, StepGoal] = {}
@@ -135,7 +135,6 @@ class PlannedEpisode:
         self.explore_at = explore_at
         self.predictor: DelayPredictor | None = None  # the controls in flight (set by start() when delayed)
         self.exploring = False  # random controls from where the plans fail, until the goal
-        self.barred: set[Pair] = set()
         self.t, self.obs, self.u = 0, np.empty(0), np.empty(0)  # set by start()
         self.now = self.obs  # the latest observation (the next one, while observe() takes it)
         self.here: QualitativeState | None = None
@@ -251,8 +250,9 @@ class PlannedEpisode:
         in the state of the first (turning short again proves the field wrong); once it swings back, anew."""
         assert self.plan is not None and self.record is not None and self.way is not None
         pair = (self.plan.states[self.idx], self.plan.states[self.idx + 1])
-        if self.turned_in not in (None, self.current):  # moved on since: no more turns till it swings back
-            self.turned_in = None if self.way.swung_back(self._values(self.now)) else ""
+        if self.turned_in not in (None, self.current):  # moved on: no turn till it swings back, then anew
+            back = self.way.swung_back(self._values(self.now))
+            self.turned_in, self.turned = (None, set()) if back else ("", self.turned)
         if self.turned_in in (None, self.current) and pair not in self.turned and self.way.turns(
                 pair, self._values(self.now)) and self.planner.plans(
                 self.current, self.goal_name, self.settings.depth, barred=sorted(self.barred | {pair})):

@@ -237,6 +237,24 @@ def test_a_swing_that_swung_back_may_be_turned_again(monkeypatch):
     assert outcomes[:2] == ["turned", "turned"] and "turned" in outcomes[3:]  # turned again after leaving S1
 
 
+@pytest.mark.parametrize("way, times", [(_AlwaysTurn, 1), (_TurnEachSwing, 2)])
+def test_a_step_turned_in_a_swing_that_swung_back_may_be_turned_again(monkeypatch, way, times):
+    """The same step, planned again after the system left the state of its turn: turned once more where
+    the swing has swung back since (the steps turned are forgotten with the swing), not otherwise."""
+    import qreason.episode
+    from qreason.records import ExecutionSettings
+    from tests.test_pendulum import S1, S2, _Planner
+    from tests.test_pendulum import _episode as scripted_episode
+
+    monkeypatch.setattr(qreason.episode, "SwingWay", way)
+    planner = _Planner([[S1, "0/pos", "0/zero"], [S1, "0..180/pos", "0/zero"], [S1, "0/pos", "0/zero"],
+                        [S2, S1, "0/pos", "0/zero"], [S1, "0/pos", "0/zero"], [S1, "0/zero"]], repeat_last=True)
+    script = [(-1.5, 0.5), (-1.5, 0.5), (-1.5, 0.0), (-1.5, 0.5), (-1.5, 0.5), (-1.5, 0.5), (-1.5, 0.5)]
+    plans = scripted_episode(ExecutionSettings(swing_by_field=True, pump="search"), planner, script).plans
+    turned = [p.plan["states"][:2] for p in plans if p.outcome == "turned"]
+    assert turned.count([S1, "0/pos"]) == times
+
+
 def test_a_turn_at_the_first_step_plans_instead_of_following_the_remembered_plan_again(monkeypatch):
     import qreason.episode
     from qreason.episode import run_planned_episode
