@@ -168,18 +168,20 @@ class PumpSearch:
         arrive, turns, ends = {}, {}, {}
         for d in (1, -1):
             arrive[d], turns[d], ends[d] = self._swings_from(rest, d)
+        def nearest(x: np.ndarray) -> np.ndarray:  # the grid's rest point nearest each position
+            return np.round((np.nan_to_num(x, nan=0.0) - field.low) / field.bin_width).astype(int) % n
+
         values = dict(arrive)
         out: dict[int, dict[int, np.ndarray]] = {}
         for k in range(2, self.swings + 1):
             later, pumped = {}, {}  # by a pump alone, turned once or more
             for d in (1, -1):
-                t, x, stop_t, stop_x = turns[d]
+                t, stop_t, stop_x = turns[d]
                 end_t, end_x = ends[d]
                 back = values[-d]
-                turned = t + stop_t + back[np.round((stop_x - field.low) / field.bin_width).astype(int) % n]
+                turned = t + stop_t + back[nearest(stop_x)]
                 best = np.min(np.where(np.isfinite(turned), turned, np.inf), axis=1, initial=np.inf)
-                ended = np.where(end_t > 0.0, end_t + back[np.round((np.nan_to_num(end_x, nan=0.0) - field.low)
-                                                                  / field.bin_width).astype(int) % n], np.inf)
+                ended = np.where(end_t > 0.0, end_t + back[nearest(end_x)], np.inf)
                 pumped[d] = np.minimum(best, np.nan_to_num(ended, nan=np.inf, posinf=np.inf))
                 pumped[d] = np.where(pumped[d] <= self.cap, pumped[d], np.inf)
                 later[d] = np.minimum(arrive[d], pumped[d])
@@ -188,7 +190,7 @@ class PumpSearch:
 
     def _swings_from(self, rest: np.ndarray, d: int) -> tuple[np.ndarray, tuple, tuple]:
         """From rest at each of ``rest`` pushed ``d``: the arrival straight there, the turn
-        candidates ``(t, x, stop time, stop position)`` (``(len(rest), J)``), the swing's own turn."""
+        candidates ``(t, stop time, stop position)`` (``(len(rest), J)``), the swing's own turn."""
         field = self.field
         period = float(field.period)  # type: ignore[arg-type]
         table = self._tables[d]
@@ -230,10 +232,10 @@ class PumpSearch:
                 cand_v.append(np.where(alive, v, 0.0))
         if not cand_t:
             empty = np.full((n, 1), np.inf)
-            return arrive, (empty, empty, empty, empty), (end_t, end_x)
+            return arrive, (empty, empty, empty), (end_t, end_x)
         ct, cx, cv = (np.stack(c, axis=1) for c in (cand_t, cand_x, cand_v))
         stop_t, stop_x = self._stops(cx.ravel(), cv.ravel(), d)
-        return arrive, (ct, cx, stop_t.reshape(ct.shape), stop_x.reshape(ct.shape)), (end_t, end_x)
+        return arrive, (ct, stop_t.reshape(ct.shape), stop_x.reshape(ct.shape)), (end_t, end_x)
 
     def _stops(self, x: np.ndarray, w: np.ndarray, d: int) -> tuple[np.ndarray, np.ndarray]:
         """Where and when swings at ``x`` moving ``d`` at speed ``w`` come to rest pushed ``-d`` (``inf``: not)."""

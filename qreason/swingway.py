@@ -56,7 +56,7 @@ from qreason.records import PUMPS, Pair
 from qreason.statespace import QualitativeState, StateSpace
 from qreason.targets import step_goal
 
-__all__ = ["SwingWay", "swing_path", "swing_end", "stop_distance", "FINE_BINS", "PUMP_SWINGS", "PUMPS"]
+__all__ = ["SwingWay", "swing_end", "stop_distance", "FINE_BINS"]
 
 #: the field is read on this many times finer bins, its lines interpolated between bin centres
 FINE_BINS = 5
@@ -184,9 +184,10 @@ class SwingWay:
         that way and go on as ``plans_from`` that state plans, moving it that way first too; all the
         candidates where there are none."""
         kept = list(candidates)
-        for name, ways in self.ways(values).items():
-            if self.mode == "single" and any(math.isfinite(t) for _, t, _ in ways):
-                continue  # a way in reach: the plans go as they please (the search keeps the soonest way)
+        in_reach = self.ways(values) if self.mode == "single" else {}  # the search keeps the soonest way
+        for name in self.chains:
+            if any(math.isfinite(t) for _, t, _ in in_reach.get(name, ())):
+                continue  # single: a way in reach, the plans go as they please
             way = self.pump_way(values, name)
             going = [p for p in kept if self.direction(p, name) == way]
             if not going and plans_from is not None and way:

@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from qreason.cli.options import add_time_limit, add_trust, check_episodes, time_limit
+from qreason.defaults import TREE_CCP_ALPHA
 from qreason.errors import InputError
 from qreason.io import ensure_dir
 
@@ -107,8 +108,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "margin under noise (default 0; 0.05 with 20 N force noise)")
     p.add_argument("--ccp-alpha", type=float, default=None, metavar="ALPHA",
                    help="the regions' tree's cost-complexity pruning: a split must lower the Gini impurity by "
-                   "this much (default 0.03, or a description's [learner] tree_ccp_alpha; lower keeps smaller "
-                   "regions, which noisy Padé labels split off)")
+                   f"this much (default {TREE_CCP_ALPHA}, or a description's [learner] tree_ccp_alpha; lower keeps "
+                   "smaller regions, which noisy Padé labels split off)")
     p.add_argument("--no-landmarks", action="store_true",
                    help="do not discover switching landmarks where a plan turns short (the plain loop)")
     p.add_argument("--overwrite", action="store_true",
@@ -204,7 +205,8 @@ def run(args: argparse.Namespace) -> int:
         if not 0.0 <= args.switch_margin < 1.0:
             raise InputError(f"--switch-margin must lie in [0, 1), got {args.switch_margin}")
         if args.ccp_alpha is not None and not (math.isfinite(args.ccp_alpha) and args.ccp_alpha >= 0):
-            raise InputError(f"--ccp-alpha must be a finite number >= 0 (0.03 by default), got {args.ccp_alpha}")
+            raise InputError(f"--ccp-alpha must be a finite number >= 0 ({TREE_CCP_ALPHA} by default), "
+                             f"got {args.ccp_alpha}")
         task = get_task(args.domain, plant, args.trust)
         settings = domain_settings(task, _settings(args))  # the description's [learner] / [execution]
         said = {k: v for k, v in (("plan_choice", args.plan_choice), ("pump", args.pump)) if v is not None}
